@@ -1,0 +1,63 @@
+"""The ``rigctl`` command line: one parser, one subcommand module per job.
+
+User errors (bad files, flags, ports) print one line and a hint and exit with
+status 2; ``--debug`` shows the traceback instead.  An infeasible move under the
+``strict`` policy exits with status 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from . import __version__
+from .commands import plan
+from .errors import RigctlError
+
+#: Subcommand modules, each with ``add_parser(subparsers)`` and ``run(args) -> int``.
+COMMANDS = (plan,)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with our exit status for usage errors (2, which argparse also uses)."""
+
+    def error(self, message: str) -> None:  # pragma: no cover - argparse formatting
+        self.print_usage(sys.stderr)
+        self.exit(2, f"rigctl: error: {message}\nhint: rigctl {self.prog.split()[-1]} --help\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="rigctl",
+        description="Plan quaternion camera moves and drive Dynamixel pan-tilt rigs.",
+    )
+    parser.add_argument("--version", action="version", version=f"rigctl {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for module in COMMANDS:
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except RigctlError as exc:
+        if args.debug:
+            raise
+        print(f"rigctl: error: {exc.message}", file=sys.stderr)
+        if exc.hint:
+            print(f"hint: {exc.hint}", file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print("rigctl: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0

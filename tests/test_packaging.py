@@ -1,0 +1,51 @@
+"""Packaging: the installed command works from any directory and finds its data."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+
+def test_data_folders_are_reachable_as_package_resources():
+    profiles = resources.files("rigctl") / "firmware_profiles"
+    assert any(p.name.endswith(".toml") for p in profiles.iterdir())
+    assert (resources.files("rigctl") / "sim").is_dir()
+
+
+def installed_rigctl() -> str | None:
+    """The console script of the environment running the tests, if rigctl is installed there."""
+    candidate = Path(sys.executable).parent / "rigctl"
+    return str(candidate) if candidate.exists() else shutil.which("rigctl")
+
+
+@pytest.mark.skipif(installed_rigctl() is None, reason="rigctl is not pip-installed in this environment")
+def test_console_script_runs_from_another_directory(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run(
+        [installed_rigctl(), "plan", str(ROOT / "examples" / "moves" / "pan_sweep.toml"), "--json"],
+        capture_output=True, text=True, cwd=tmp_path, env=env,
+    )
+    assert r.returncode == 0, r.stderr
+    assert '"duration_s": 8.0' in r.stdout
+    # and the installed package (not the checkout) finds its data files
+    code = "from importlib import resources; import rigctl; " \
+           "print(rigctl.__file__); print(sum(1 for _ in (resources.files('rigctl') / 'firmware_profiles').iterdir()))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert r.returncode == 0, r.stderr
+    where, count = r.stdout.split()
+    assert int(count) >= 6
+
+
+def test_readme_quick_start_has_the_ci_test_command():
+    readme = (ROOT / "README.md").read_text()
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "<!-- ci: test command -->" in readme and "ci: test command" in ci
+    assert os.access(ROOT / ".ci" / "run", os.X_OK)
