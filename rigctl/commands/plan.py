@@ -1,4 +1,7 @@
-"""``rigctl plan MOVE.toml``: plan a move and summarise it (no hardware involved)."""
+"""``rigctl plan MOVE.toml``: plan a move for a rig and say whether it can be driven.
+
+Exit status 0 when feasible, 3 when infeasible under ``--policy strict``, 2 for bad input.
+"""
 
 from __future__ import annotations
 
@@ -11,60 +14,70 @@ import numpy as np
 
 from ..atomic import atomic_write
 from ..errors import RigctlError
-from ..path import Move, load_move
-from .. import quat
+from ..path import load_move
+from ..rig import default_rig, load_rig
+from ..trajectory import POLICIES, JointTrajectory, plan
+
+INFEASIBLE = 3
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("plan", help="plan a move file and print a summary")
+    p = sub.add_parser("plan", help="plan a move for a rig and check it against the rig's limits")
     p.add_argument("move", metavar="MOVE.toml", help="move file (see examples/moves/)")
-    p.add_argument("--rate", type=float, default=200.0, metavar="HZ", help="sample rate (default 200)")
+    p.add_argument("--rig", metavar="RIG.toml", help="rig file (default: the simulated rig in sim/)")
+    p.add_argument("--rate", type=float, metavar="HZ", help="control rate (default: the rig's)")
+    p.add_argument("--policy", choices=POLICIES, default="strict",
+                   help="strict: refuse limit violations (default); fit: slow down where needed")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    p.add_argument("-o", "--output", metavar="samples.csv", help="write the samples as CSV")
+    p.add_argument("-o", "--output", metavar="samples.csv", help="write the joint samples as CSV")
     p.set_defaults(run=run)
 
 
-def summarise(move: Move, rate: float) -> dict:
-    """Numbers people want to know about a move, sampled at ``rate``."""
-    s = move.sample(rate)
-    speed = np.linalg.norm(s.omega, axis=1)
-    turns = quat.angle_between(move.quats[:-1], move.quats[1:])
-    return {
-        "move": move.name,
-        "interpolation": move.interpolation,
-        "easing": move.easing,
-        "keyframes": len(move.keyframes),
-        "duration_s": move.duration,
-        "rate_hz": rate,
-        "samples": int(len(s.t)),
-        "total_turn_deg": math.degrees(float(turns.sum())),
-        "peak_angular_speed_dps": math.degrees(float(speed.max())),
-    }
-
-
-def write_csv(path: str, move: Move, rate: float) -> None:
-    s = move.sample(rate)
+def write_csv(path: str, traj: JointTrajectory) -> None:
+    """Joint samples for people and spreadsheets (degrees)."""
+    cols = np.column_stack([
+        traj.t, np.degrees(traj.pan), np.degrees(traj.tilt), np.degrees(traj.pan_rate),
+        np.degrees(traj.tilt_rate), np.degrees(traj.roll_residual), traj.flipped.astype(float),
+    ])
     with atomic_write(path) as f:
         w = csv.writer(f)
-        w.writerow(["t_s", "qw", "qx", "qy", "qz", "omega_x_rad_s", "omega_y_rad_s", "omega_z_rad_s"])
-        for row in np.column_stack([s.t, s.quat, s.omega]):
-            w.writerow([f"{v:.9g}" for v in row])
+        w.writerow(["t_s", "pan_deg", "tilt_deg", "pan_rate_dps", "tilt_rate_dps", "roll_residual_deg", "flipped"])
+        w.writerows([[f"{v:.9g}" for v in row] for row in cols])
+
+
+def print_summary(s: dict, rig, move) -> None:
+    lim = {j.name: math.degrees(j.max_velocity) for j in rig.joints}
+    print(f"move        {move.name} ({move.interpolation}, easing {move.easing}, {len(move.keyframes)} keyframes)")
+    print(f"rig         {rig.name}")
+    stretch = f"  (planned {s['planned_duration_s']:.3f} s, ×{s['stretch']:.3f})" if s["stretch"] > 1 + 1e-9 else ""
+    print(f"duration    {s['duration_s']:.3f} s, {s['samples']} samples at {s['rate_hz']:g} Hz{stretch}")
+    for joint in ("pan", "tilt"):
+        print(f"peak {joint:<5}  {s['peak_rate_dps'][joint]:8.1f}°/s  (limit {lim[joint]:.1f}°/s)")
+    print(f"roll        {s['max_roll_residual_deg']:.2f}° max residual (the head cannot roll)")
+    print(f"keyhole     {s['min_keyhole_distance_deg']:.2f}° closest approach to the zenith/nadir")
+    if s["branch_switches"]:
+        print(f"flip-over   at t = {', '.join(f'{x:.3f}' for x in s['branch_switches'])} s")
+    for note in s["notes"]:
+        print(f"note        {note}")
+    if s["feasible"]:
+        print("feasible    yes")
+    else:
+        print(f"feasible    NO — {len(s['violations'])} violation(s):")
 
 
 def run(args: argparse.Namespace) -> int:
-    if not (args.rate > 0 and math.isfinite(args.rate)):
+    if args.rate is not None and not (args.rate > 0 and math.isfinite(args.rate)):
         raise RigctlError(f"--rate must be a positive number of Hz, got {args.rate:g}", hint="e.g. --rate 200")
     move = load_move(args.move)
-    summary = summarise(move, args.rate)
+    rig = load_rig(args.rig) if args.rig else default_rig()
+    traj = plan(move, rig, args.rate, args.policy)
+    summary = traj.summary()
     if args.output:
-        write_csv(args.output, move, args.rate)
+        write_csv(args.output, traj)
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"move          {summary['move']}")
-        print(f"interpolation {summary['interpolation']}, easing {summary['easing']}")
-        print(f"keyframes     {summary['keyframes']}")
-        print(f"duration      {summary['duration_s']:.3f} s ({summary['samples']} samples at {args.rate:g} Hz)")
-        print(f"total turn    {summary['total_turn_deg']:.1f}°")
-        print(f"peak speed    {summary['peak_angular_speed_dps']:.1f}°/s")
-    return 0
+        print_summary(summary, rig, move)
+        for v in traj.violations:
+            print(f"  - {v.describe()}")
+    return 0 if traj.feasible else INFEASIBLE
