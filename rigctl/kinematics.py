@@ -76,9 +76,9 @@ class IKSolution:
     Attributes
     ----------
     pan, tilt : ndarray, shape (...)
-        Branch A (upright): pan in [−π, π), tilt in [−π/2, π/2], radians.
+        Branch A (upright): pan in (−π, π], tilt in [−π/2, π/2], radians.
     roll : ndarray, shape (...)
-        Roll residual of branch A about the optical axis, radians in [−π, π)
+        Roll residual of branch A about the optical axis, radians in (−π, π]
         (0 for look directions).  Branch B's is ``roll + π``.
     keyhole : ndarray, shape (...)
         Angular distance of the look direction from the zenith or nadir, radians.
@@ -156,17 +156,17 @@ def inverse(q: ArrayLike) -> IKSolution:
     """
     q = quat.as_quat(q)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    # Look direction (first column of R) and the third row of R, written out.
-    dx = 1.0 - 2.0 * (y * y + z * z)
-    dy = 2.0 * (x * y + w * z)
-    dz = 2.0 * (x * z - w * y)
-    r21 = 2.0 * (y * z + w * x)
-    r22 = 1.0 - 2.0 * (x * x + y * y)
+    # Look direction (first column of R) and the third row of R, written out; the
+    # common factor 2 is dropped where only ratios matter (atan2).
+    xx, yy, zz = x * x, y * y, z * z
+    dx = 0.5 - (yy + zz)
+    dy = x * y + w * z
+    dz = x * z - w * y
     horizontal = np.hypot(dx, dy)
     tilt = np.arctan2(dz, horizontal)
     pan = np.arctan2(dy, dx)
-    roll = np.arctan2(r21, r22)
-    locked = horizontal <= KEYHOLE_EPS
+    roll = np.arctan2(y * z + w * x, 0.5 - (xx + yy))
+    locked = horizontal <= 0.5 * KEYHOLE_EPS
     if np.any(locked):
         # Image up (third column of R) is horizontal here: up = (−s cos pan, −s sin pan, 0)
         # with s the sign of the look's z.
@@ -175,5 +175,6 @@ def inverse(q: ArrayLike) -> IKSolution:
         s = np.where(dz >= 0.0, 1.0, -1.0)
         pan = np.where(locked, np.arctan2(-s * uy, -s * ux), pan)
         roll = np.where(locked, 0.0, roll)
-    return IKSolution(wrap_angle(pan), tilt, wrap_angle(roll), np.pi / 2 - np.abs(tilt))
+    # atan2 already returns (−π, π]; the IKSolution keeps that range.
+    return IKSolution(pan, tilt, roll, np.pi / 2 - np.abs(tilt))
 
