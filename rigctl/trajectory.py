@@ -452,7 +452,9 @@ def _stretch(t: Array, path: _Path, rig: Rig, rate: float) -> tuple[Array, _Path
         for j in joints:
             need = np.maximum(need, np.abs(rates[j.name]) / j.max_velocity)
             need = np.maximum(need, np.sqrt(np.abs(accs[j.name]) / j.max_acceleration))
-        if np.all(need <= 1.0 + _SLACK):
+        if np.all(need <= 1.0 + _SLACK) or iteration == _MAX_FIT_ITERATIONS:
+            # Converged — or out of iterations, in which case the caller's limit check
+            # reports what is still exceeded: never a silent violation.
             resampled = _Path(
                 new["pan"], new["tilt"], np.interp(s, t, path.roll), np.interp(s, t, path.flipped.astype(float)) > 0.5,
                 np.interp(s, t, path.look_error),
@@ -468,10 +470,7 @@ def _stretch(t: Array, path: _Path, rig: Rig, rate: float) -> tuple[Array, _Path
         spread = np.maximum.reduce([np.roll(bump, k) for k in range(-window, window + 1)])
         spread = np.convolve(np.pad(spread, window, mode="edge"), kernel, mode="same")[window:-window]
         f = f * np.maximum(spread, 1.0)
-    raise RigctlError(
-        "could not fit the move to the rig's limits by slowing it down",
-        hint="lower the rate, add keyframes, or check the rig's limits",
-    )
+    raise AssertionError("unreachable: the last iteration returns")
 
 
 # ---------------------------------------------------------------------- plan
