@@ -91,13 +91,13 @@ class IKSolution:
 
     @property
     def pan_b(self) -> Array:
-        """Branch B (flipped) pan, radians."""
-        return wrap_angle(self.pan + np.pi)
+        """Branch B (flipped) pan, radians in [−π, π)."""
+        return wrap_angle(flipped(self.pan, self.tilt)[0])
 
     @property
     def tilt_b(self) -> Array:
         """Branch B (flipped) tilt, ``π − tilt`` (or ``−π − tilt`` below the horizon), radians."""
-        return np.where(self.tilt >= 0.0, np.pi - self.tilt, -np.pi - self.tilt)
+        return flipped(self.pan, self.tilt)[1]
 
     @property
     def roll_b(self) -> Array:

@@ -303,14 +303,17 @@ class _Path:
     look_error: Array
 
 
-def _lift(ik: kin.IKSolution, start_flipped: bool) -> _Path:
-    """A joint path continuous in joint space, starting on the given branch.
+def _lift(ik: kin.IKSolution, start_flipped: bool, follow_keyhole: bool = True) -> _Path:
+    """A joint path starting on the given branch, unwrapped (no 360° jumps).
 
-    Where the upright branch's pan jumps by more than 90° between two samples, the
-    look direction crossed (or touched) the keyhole; continuity then means carrying
-    on on the other branch.
+    With ``follow_keyhole``: where the upright branch's pan jumps by more than 90°
+    between two samples, the look direction crossed (or touched) the keyhole, and
+    continuity in joint space means carrying on on the other branch.  Without it the
+    path never changes branch (the keyhole is then a pan jump).
     """
     jumps = np.abs(kin.wrap_angle(np.diff(ik.pan))) > np.pi / 2
+    if not follow_keyhole:
+        jumps[:] = False
     flipped = np.concatenate([[False], np.cumsum(jumps) % 2 == 1]) ^ start_flipped
     pan = np.unwrap(np.where(flipped, ik.pan_b, ik.pan))
     tilt = np.unwrap(np.where(flipped, ik.tilt_b, ik.tilt))
@@ -335,14 +338,10 @@ def _best_wrap(pan: Array, joint: Joint, home: float) -> tuple[float, bool]:
 def _choose_branch(ik: kin.IKSolution, t: Array, rig: Rig, home: float) -> _Path:
     """Continuity first, within limits, upright preferred, least travel."""
     candidates = []
-    options = [_lift(ik, False), _lift(ik, True)]
-    # Never changing branch: on a rig that cannot flip, the keyhole is then a pan jump
-    # (a velocity violation, or a pause at the zenith under `fit`), never a flip.
-    for flip in (False, True):
-        options.append(_Path(
-            np.unwrap(ik.pan_b if flip else ik.pan), np.unwrap(ik.tilt_b if flip else ik.tilt),
-            ik.roll_b if flip else ik.roll, np.full(ik.pan.shape, flip), np.zeros_like(ik.pan),
-        ))
+    # Both starting branches, each following the keyhole or never changing branch (on a
+    # rig that cannot flip the keyhole is then a pan jump: a velocity violation, or a
+    # pause at the zenith under `fit`).
+    options = [_lift(ik, start, follow) for follow in (True, False) for start in (False, True)]
     for path in options:
         allowed = rig.flip_over or not path.flipped.any()
         shift, pan_fits = _best_wrap(path.pan, rig.pan, home)
@@ -413,24 +412,33 @@ def _detour_over_the_top(path: _Path, ik: kin.IKSolution, t: Array, radius: floa
     return _Path(pan, tilt, roll, flipped, look_error)
 
 
-def _rates(t: Array, path: _Path) -> tuple[dict, dict, dict]:
+def _check(t: Array, path: _Path, rig: Rig) -> tuple[dict, dict, list[Violation]]:
+    """Rates and accelerations of a joint path, and the limits they exceed."""
     angles = {"pan": path.pan, "tilt": path.tilt}
     rates = {k: _derivative(v, t) for k, v in angles.items()}
     accs = {k: _derivative(v, t) for k, v in rates.items()}
-    return angles, rates, accs
+    return rates, accs, find_violations(t, angles, rates, accs, rig)
+
+
+def _pan_trouble_at_keyhole(violations: list[Violation], ik: kin.IKSolution, t: Array, kinds: tuple[str, ...]) -> list[Violation]:
+    """The pan violations of the given kinds that happen near the zenith or nadir."""
+    return [
+        v for v in violations
+        if v.joint == "pan" and v.kind in kinds
+        and np.min(ik.keyhole[(t >= v.t_start) & (t <= v.t_end)]) < _KEYHOLE_ZONE
+    ]
 
 
 # ---------------------------------------------------------------------- time stretch
 
 
-def _stretch(t: Array, path: _Path, rig: Rig, rate: float) -> tuple[Array, _Path, int]:
+def _stretch(t: Array, path: _Path, rig: Rig, rate: float) -> tuple[Array, _Path]:
     """Re-time a joint path so that no velocity or acceleration limit is exceeded.
 
     The re-timing is a warp s(τ) of the original time: ``ds/dτ = 1/f`` where the
     stretch factor ``f ≥ 1`` is raised only where a limit is exceeded, spread a
     little (so the stretch itself adds little acceleration) and iterated until
-    every limit holds.  Returns new uniform times, the re-sampled path and the
-    number of iterations.
+    every limit holds.  Returns new uniform times and the re-sampled path.
     """
     dt = 1.0 / rate
     f = np.ones_like(t)
@@ -459,7 +467,7 @@ def _stretch(t: Array, path: _Path, rig: Rig, rate: float) -> tuple[Array, _Path
                 new["pan"], new["tilt"], np.interp(s, t, path.roll), np.interp(s, t, path.flipped.astype(float)) > 0.5,
                 np.interp(s, t, path.look_error),
             )
-            return grid, resampled, iteration
+            return grid, resampled
         # Map the need back onto the original samples (the worst grid point in each
         # original interval counts for both its ends) and raise f there, with margin.
         k = np.clip(np.searchsorted(t, s, side="right") - 1, 0, len(t) - 2)
@@ -514,24 +522,15 @@ def plan(
     path = _choose_branch(ik, t, rig, home_pan)
     notes: list[str] = []
 
-    angles, rates, accs = _rates(t, path)
-    violations = find_violations(t, angles, rates, accs, rig)
-    keyhole_trouble = [
-        v for v in violations
-        if v.joint == "pan" and v.kind in ("velocity", "acceleration")
-        and np.min(ik.keyhole[(t >= v.t_start) & (t <= v.t_end)]) < _KEYHOLE_ZONE
-    ]
-    if keyhole_trouble and rig.flip_over:
+    rates, accs, violations = _check(t, path, rig)
+    if rig.flip_over and _pan_trouble_at_keyhole(violations, ik, t, ("velocity", "acceleration")):
         for radius in _DETOUR_RADII:
             detour = _detour_over_the_top(path, ik, t, radius, rig)
             if detour is None:
                 continue
-            a2, r2, c2 = _rates(t, detour)
-            v2 = find_violations(t, a2, r2, c2, rig)
-            still = [v for v in v2 if v.joint == "pan" and v.kind == "velocity"
-                     and np.min(ik.keyhole[(t >= v.t_start) & (t <= v.t_end)]) < _KEYHOLE_ZONE]
-            if not still and not any(v.kind == "position" for v in v2):
-                path, violations = detour, v2
+            r2, c2, v2 = _check(t, detour, rig)
+            if not _pan_trouble_at_keyhole(v2, ik, t, ("velocity",)) and not any(v.kind == "position" for v in v2):
+                path, rates, accs, violations = detour, r2, c2, v2
                 notes.append(
                     f"keyhole: over the top within {math.degrees(radius):.1f}° of the zenith "
                     f"(look deviates up to {math.degrees(float(detour.look_error.max())):.2f}°)"
@@ -539,13 +538,11 @@ def plan(
                 break
 
     if policy == "fit" and violations and not any(v.kind == "position" for v in violations):
-        t, path, _ = _stretch(t, path, rig, rate)
-        angles, rates, accs = _rates(t, path)
-        violations = find_violations(t, angles, rates, accs, rig)
+        t, path = _stretch(t, path, rig, rate)
+        rates, accs, violations = _check(t, path, rig)
         planned = move.duration
         notes.append(f"fit: stretched from {planned:.3f} s to {t[-1]:.3f} s (×{t[-1] / planned:.3f})")
 
-    angles, rates, accs = _rates(t, path)
     switches = tuple(float(t[i + 1]) for i in np.flatnonzero(np.diff(path.flipped.astype(np.int8))))
     keyhole = kin.keyhole_distance(path.tilt)
     return JointTrajectory(

@@ -14,9 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
-from rigctl import quat
 from rigctl.frames import pan_tilt_to_quat
-from rigctl.path import Move
+from rigctl.path import Move, parse_move
 from rigctl.rig import default_rig
 from rigctl.trajectory import plan
 from rigs import make_rig, no_flip_rig
@@ -120,7 +119,6 @@ def test_near_zenith_pass_goes_over_the_top_with_reported_deviation():
     """A pass 1° from the zenith: 180° of pan in a blink, unless the head flips over."""
     # Ends 35° high, so that the flipped branch (tilt 145°) fits the default rig's 150°.
     looks = [[1.0, -1.0, 1.0], [0.0, math.tan(math.radians(1.0)), 1.0], [-1.0, -1.0, 1.0]]
-    from rigctl.path import parse_move
     data = {"interpolation": "smooth", "keyframe": [{"t": 2.0 * i, "look": l} for i, l in enumerate(looks)]}
     move = parse_move(data, "pass")
     rig = default_rig()
