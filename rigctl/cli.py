@@ -12,11 +12,11 @@ import sys
 from collections.abc import Sequence
 
 from . import __version__
-from .commands import plan
+from .commands import emulate, plan
 from .errors import RigctlError
 
 #: Subcommand modules, each with ``add_parser(subparsers)`` and ``run(args) -> int``.
-COMMANDS = (plan,)
+COMMANDS = (plan, emulate)
 
 
 class _Parser(argparse.ArgumentParser):

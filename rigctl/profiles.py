@@ -104,7 +104,7 @@ _UNITS_OPTIONAL = ("current", "load")
 _DATASHEET_REQUIRED = (
     "stall_torque_nm", "no_load_speed_rpm", "rated_voltage_v", "gear_ratio", "mass_kg",
 )
-_DATASHEET_OPTIONAL = ("backlash_deg",)
+_DATASHEET_OPTIONAL = ("backlash_deg", "stall_current_a")
 _DERIVED_REQUIRED = ("max_velocity_rad_s", "max_acceleration_rad_s2")
 _REGISTER_REQUIRED = ("name", "address", "size", "access", "area", "signed", "unit")
 _REGISTER_OPTIONAL = ("min", "max", "default")
@@ -254,6 +254,9 @@ class Profile:
         Datasheet no-load speed in rad/s.
     backlash_rad : float or None
         Datasheet backlash in rad, ``None`` where not published.
+    stall_current_a : float or None
+        Datasheet current at stall torque (A), given for the models that report Present
+        Current; ``None`` elsewhere.
     max_velocity_rad_s, max_acceleration_rad_s2 : float
         Planning limits (see ``firmware_profiles/README.md`` for the derivation).
     registers : Mapping[str, Register]
@@ -291,6 +294,7 @@ class Profile:
     gear_ratio: float
     mass_kg: float
     backlash_rad: float | None
+    stall_current_a: float | None
     max_velocity_rad_s: float
     max_acceleration_rad_s2: float
     registers: Mapping[str, Register]
@@ -819,6 +823,7 @@ def _parse(data: dict, source: str) -> Profile:
     ds = c.keys(data["datasheet"], "datasheet", _DATASHEET_REQUIRED, _DATASHEET_OPTIONAL)
     d = {k: c.number(ds[k], f"datasheet.{k}") for k in _DATASHEET_REQUIRED}
     backlash = math.radians(c.number(ds["backlash_deg"], "datasheet.backlash_deg")) if "backlash_deg" in ds else None
+    stall_current = c.number(ds["stall_current_a"], "datasheet.stall_current_a") if "stall_current_a" in ds else None
     der = c.keys(data["derived"], "derived", _DERIVED_REQUIRED, ())
     max_vel = c.number(der["max_velocity_rad_s"], "derived.max_velocity_rad_s")
     max_acc = c.number(der["max_acceleration_rad_s2"], "derived.max_acceleration_rad_s2")
@@ -893,6 +898,7 @@ def _parse(data: dict, source: str) -> Profile:
         gear_ratio=d["gear_ratio"],
         mass_kg=d["mass_kg"],
         backlash_rad=backlash,
+        stall_current_a=stall_current,
         max_velocity_rad_s=max_vel,
         max_acceleration_rad_s2=max_acc,
         registers=MappingProxyType({r.name: r for r in ordered}),

@@ -1,0 +1,388 @@
+"""Dynamixel Protocol 2.0 on the wire: CRC, byte stuffing, packets and a resynchronising reader.
+
+One codec for both sides of the bus: the twin (``rigctl.sim.twin``) decodes instructions and
+encodes status packets with it, and the host-side bus uses it where ``dynamixel-sdk`` gets the
+protocol wrong (its transmit stuffing is discarded, REFERENCE.md §3).
+
+Packet layout (ROBOTIS e-Manual, "Protocol 2.0")::
+
+    instruction  FF FF FD 00 | ID | LEN_L LEN_H | INST | params ...      | CRC_L CRC_H
+    status       FF FF FD 00 | ID | LEN_L LEN_H | 55   | ERR | params ... | CRC_L CRC_H
+
+``LEN`` counts INST, the (stuffed) parameters and the CRC.  The CRC-16 (polynomial 0x8005,
+initial value 0, no reflection, no final XOR) runs over every byte from the header to the last
+parameter *after* stuffing.  Stuffing inserts an extra ``FD`` after every ``FF FF FD`` in
+INST..last parameter; a header is ``FF FF FD`` not followed by ``FD``.  Fast Sync Read and
+Fast Bulk Read status packets are never stuffed.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+__all__ = [
+    "HEADER",
+    "BROADCAST_ID",
+    "MAX_ID",
+    "STATUS",
+    "ALERT_BIT",
+    "Instruction",
+    "ErrorNumber",
+    "crc16",
+    "stuff",
+    "unstuff",
+    "encode_instruction",
+    "encode_status",
+    "encode_fast_status",
+    "Packet",
+    "PacketReader",
+]
+
+HEADER = b"\xff\xff\xfd\x00"
+BROADCAST_ID = 0xFE
+MAX_ID = 252
+STATUS = 0x55
+#: Bit 7 of a status packet's ERR byte: a hardware error is latched (see Hardware Error Status).
+ALERT_BIT = 0x80
+#: Longest packet (bytes, header to CRC) the reader accepts before it gives up and resynchronises.
+MAX_PACKET = 4096
+
+
+class Instruction(enum.IntEnum):
+    """Instruction codes of Protocol 2.0."""
+
+    PING = 0x01
+    READ = 0x02
+    WRITE = 0x03
+    REG_WRITE = 0x04
+    ACTION = 0x05
+    FACTORY_RESET = 0x06
+    REBOOT = 0x08
+    CLEAR = 0x10
+    BACKUP = 0x20
+    STATUS = 0x55
+    SYNC_READ = 0x82
+    SYNC_WRITE = 0x83
+    FAST_SYNC_READ = 0x8A
+    BULK_READ = 0x92
+    BULK_WRITE = 0x93
+    FAST_BULK_READ = 0x9A
+
+
+class ErrorNumber(enum.IntEnum):
+    """The low 7 bits of a status packet's ERR byte."""
+
+    OK = 0
+    RESULT_FAIL = 1
+    INSTRUCTION = 2
+    CRC = 3
+    DATA_RANGE = 4
+    DATA_LENGTH = 5
+    DATA_LIMIT = 6
+    ACCESS = 7
+
+
+def _crc_table() -> tuple[int, ...]:
+    table = []
+    for i in range(256):
+        crc = i << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
+        table.append(crc & 0xFFFF)
+    return tuple(table)
+
+
+_CRC_TABLE = _crc_table()
+
+
+def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
+    """CRC-16/BUYPASS of `data`, continuing from `crc` (0 to start).
+
+    Parameters
+    ----------
+    data : bytes-like
+        The bytes, header to last parameter, stuffed as sent.
+    crc : int, optional
+        A running CRC to continue (the Fast Sync Read segments use this).
+
+    Returns
+    -------
+    int
+        The CRC, 0..65535; it goes on the wire low byte first.
+    """
+    table = _CRC_TABLE
+    for b in data:
+        crc = ((crc << 8) ^ table[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
+    return crc
+
+
+def stuff(body: bytes | bytearray) -> bytes:
+    """Insert ``FD`` after every ``FF FF FD`` in `body` (INST through the last parameter).
+
+    The pattern is searched in the *input*, as the e-Manual specifies, so ``FF FF FD FD`` in the
+    data becomes ``FF FF FD FD FD``.
+    """
+    if b"\xff\xff\xfd" not in body:
+        return bytes(body)
+    out = bytearray()
+    i = 0
+    n = len(body)
+    while i < n:
+        j = body.find(b"\xff\xff\xfd", i)
+        if j < 0:
+            out += body[i:]
+            break
+        out += body[i : j + 3]
+        out.append(0xFD)
+        i = j + 3
+    return bytes(out)
+
+
+def unstuff(body: bytes | bytearray) -> bytes:
+    """Remove the ``FD`` that follows every ``FF FF FD`` in a received `body`; inverse of :func:`stuff`."""
+    if b"\xff\xff\xfd\xfd" not in body:
+        return bytes(body)
+    out = bytearray()
+    i = 0
+    n = len(body)
+    while i < n:
+        j = body.find(b"\xff\xff\xfd\xfd", i)
+        if j < 0:
+            out += body[i:]
+            break
+        out += body[i : j + 3]
+        i = j + 4
+    return bytes(out)
+
+
+def _frame(dxl_id: int, body: bytes) -> bytes:
+    length = len(body) + 2
+    head = HEADER + bytes((dxl_id & 0xFF, length & 0xFF, length >> 8))
+    packet = head + body
+    crc = crc16(packet)
+    return packet + bytes((crc & 0xFF, crc >> 8))
+
+
+def encode_instruction(dxl_id: int, instruction: int, params: bytes | bytearray | Sequence[int] = b"") -> bytes:
+    """A complete, stuffed instruction packet.
+
+    Parameters
+    ----------
+    dxl_id : int
+        0..252, or :data:`BROADCAST_ID`.
+    instruction : int
+        An :class:`Instruction` code.
+    params : bytes-like or sequence of int
+        The unstuffed parameters.
+
+    Returns
+    -------
+    bytes
+        Header to CRC, ready to write to the port.
+    """
+    return _frame(dxl_id, stuff(bytes((instruction,)) + bytes(params)))
+
+
+def encode_status(dxl_id: int, error: int, params: bytes | bytearray = b"") -> bytes:
+    """A complete, stuffed status packet (instruction 0x55) with ERR byte `error`."""
+    return _frame(dxl_id, stuff(bytes((STATUS, error & 0xFF)) + bytes(params)))
+
+
+def encode_fast_status(segments: Sequence[tuple[int, int, bytes]]) -> bytes:
+    """The single status packet of a Fast Sync Read or Fast Bulk Read (never stuffed).
+
+    Parameters
+    ----------
+    segments : sequence of (error, id, data)
+        One per servo, in the order they answer.  Each segment but the last is followed by the
+        running CRC of the packet so far; the last one's CRC is the packet's own.
+
+    Returns
+    -------
+    bytes
+        ``FF FF FD 00 FE LEN 55 [ERR ID DATA CRC]...``.
+    """
+    length = 1 + sum(len(d) + 4 for _, _, d in segments)
+    out = bytearray(HEADER + bytes((BROADCAST_ID, length & 0xFF, length >> 8, STATUS)))
+    crc = crc16(out)
+    for error, dxl_id, data in segments:
+        seg = bytes((error & 0xFF, dxl_id & 0xFF)) + bytes(data)
+        out += seg
+        crc = crc16(seg, crc)
+        out += bytes((crc & 0xFF, crc >> 8))
+        crc = crc16(out[-2:], crc)
+    return bytes(out)
+
+
+@dataclass(frozen=True)
+class Packet:
+    """One decoded packet.
+
+    Attributes
+    ----------
+    id : int
+        Packet ID (254 = broadcast).
+    instruction : int
+        Instruction code; 0x55 for a status packet.
+    params : bytes
+        Unstuffed parameters (for a status packet: after the ERR byte).
+    error : int or None
+        The ERR byte of a status packet, else None.
+    raw : bytes
+        The packet exactly as received, header to CRC.
+    """
+
+    id: int
+    instruction: int
+    params: bytes
+    error: int | None = None
+    raw: bytes = field(default=b"", repr=False)
+
+    @property
+    def is_status(self) -> bool:
+        return self.instruction == STATUS
+
+
+@dataclass
+class ReaderStats:
+    """What a :class:`PacketReader` threw away (counts since it was made)."""
+
+    packets: int = 0
+    crc_errors: int = 0
+    bad_headers: int = 0
+    garbage_bytes: int = 0
+    timeouts: int = 0
+
+
+class PacketReader:
+    """Splits a byte stream into packets, resynchronising after garbage or corruption.
+
+    Feed it bytes as they arrive; it returns every complete packet whose CRC is right.  A packet
+    with a wrong CRC, a reserved byte other than 0, a length below the minimum or above
+    :data:`MAX_PACKET` is dropped and the search for the next header restarts one byte after
+    the false one, so a corrupt packet is never returned and a good one after it is not lost.
+
+    Parameters
+    ----------
+    unstuff_params : bool, optional
+        Remove byte stuffing from the parameters (default True; a host reading Fast Sync Read
+        replies, which are never stuffed, parses those itself).
+    """
+
+    def __init__(self, unstuff_params: bool = True) -> None:
+        self._buf = bytearray()
+        self._unstuff = unstuff_params
+        self.stats = ReaderStats()
+
+    @property
+    def pending(self) -> int:
+        """Bytes held that do not yet form a complete packet."""
+        return len(self._buf)
+
+    def reset(self) -> int:
+        """Drop a partial packet (the inter-byte timeout expired); return how many bytes were dropped."""
+        n = len(self._buf)
+        if n:
+            self.stats.timeouts += 1
+            self.stats.garbage_bytes += n
+        self._buf.clear()
+        return n
+
+    def feed(self, data: bytes | bytearray) -> list[Packet]:
+        """Add received bytes; return the complete, valid packets they finish, in order."""
+        buf = self._buf
+        buf += data
+        out: list[Packet] = []
+        while True:
+            start = self._find_header(buf)
+            if start < 0:
+                # keep a possible header prefix (up to 3 bytes) for the next feed
+                keep = 0
+                for k in (3, 2, 1):
+                    if len(buf) >= k and buf[-k:] == b"\xff\xff\xfd"[:k]:
+                        keep = k
+                        break
+                self.stats.garbage_bytes += len(buf) - keep
+                del buf[: len(buf) - keep]
+                return out
+            if start:
+                self.stats.garbage_bytes += start
+                del buf[:start]
+            if len(buf) < 7:
+                return out
+            length = buf[5] | (buf[6] << 8)
+            if buf[3] != 0x00 or length < 3 or length + 7 > MAX_PACKET:
+                self.stats.bad_headers += 1
+                self.stats.garbage_bytes += 1
+                del buf[:1]
+                continue
+            total = 7 + length
+            if len(buf) < total:
+                return out
+            raw = bytes(buf[:total])
+            crc = raw[-2] | (raw[-1] << 8)
+            if crc16(memoryview(raw)[:-2]) != crc:
+                self.stats.crc_errors += 1
+                self.stats.garbage_bytes += 1
+                del buf[:1]
+                continue
+            del buf[:total]
+            body = raw[7:-2]
+            if self._unstuff:
+                body = unstuff(body)
+            instruction = body[0]
+            if instruction == STATUS:
+                if len(body) < 2:
+                    self.stats.bad_headers += 1
+                    continue
+                packet = Packet(raw[4], instruction, bytes(body[2:]), body[1], raw)
+            else:
+                packet = Packet(raw[4], instruction, bytes(body[1:]), None, raw)
+            self.stats.packets += 1
+            out.append(packet)
+
+    @staticmethod
+    def _find_header(buf: bytearray) -> int:
+        i = 0
+        while True:
+            i = buf.find(b"\xff\xff\xfd", i)
+            if i < 0:
+                return -1
+            if i + 3 < len(buf) and buf[i + 3] == 0xFD:
+                i += 1
+                continue
+            return i
+
+
+def split_fast_status(params_with_first_error: bytes, data_length: int) -> list[tuple[int, int, bytes]]:
+    """Split the body of a Fast Sync Read status into (error, id, data) per servo.
+
+    Parameters
+    ----------
+    params_with_first_error : bytes
+        Everything after INST 0x55 up to (not including) the packet CRC.
+    data_length : int
+        Bytes of data per servo.
+
+    Returns
+    -------
+    list of (int, int, bytes)
+    """
+    out = []
+    step = data_length + 4
+    b = params_with_first_error
+    i = 0
+    while i + 2 + data_length <= len(b):
+        out.append((b[i], b[i + 1], bytes(b[i + 2 : i + 2 + data_length])))
+        i += step
+    return out
+
+
+def iter_u16(values: Iterable[int]) -> bytes:
+    """Little-endian 16-bit words of `values` (addresses and lengths in instruction parameters)."""
+    out = bytearray()
+    for v in values:
+        out += int(v).to_bytes(2, "little")
+    return bytes(out)

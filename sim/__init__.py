@@ -1,0 +1,1 @@
+"""MuJoCo models of the rig and the Dynamixel twin."""

@@ -1,0 +1,162 @@
+"""The plant: the MuJoCo pan-tilt model driven by the emulated servos.
+
+Each servo drives one joint through one actuator (a *channel*).  The rig file says how a servo's
+shaft relates to the joint: ``shaft = direction · joint + zero_offset`` (:class:`rigctl.rig.Joint`),
+so the twin of a head whose tilt servo is mounted reversed reports exactly what that head would.
+
+The MuJoCo actuator is a general affine actuator whose gains follow the servo's drive:
+
+==========  ======================  ================  ========================
+drive       gain (force per ctrl)   bias              ctrl
+==========  ======================  ================  ========================
+position    kp                      −kp·q             shaft goal angle (rad)
+velocity    kv + damping            −kv·q̇             shaft velocity (rad/s)
+pwm         stall torque            0                 duty (−1..1)
+current     stall torque / I_stall  0                 current (A)
+off         0                       0                 —
+==========  ======================  ================  ========================
+
+kp comes from Position P Gain and the force limit from PWM Limit (see ``sim/actuator.py`` and the
+model card ``sim/pan_tilt/README.md``); the joint's damping is the motor's back-EMF, so the drive
+force is PWM × stall torque and the motor torque is force − damping·q̇.  In velocity mode the
+damping term is fed forward, standing in for the servo's velocity I gain, so the joint reaches
+the goal velocity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .servo import Drive, Servo
+
+__all__ = ["Channel", "Plant", "VELOCITY_GAIN"]
+
+#: Velocity-mode proportional gain, N·m per rad/s (stiff enough to track; see the module docstring).
+VELOCITY_GAIN = 2.0
+
+
+@dataclass
+class Channel:
+    """One servo driving one joint of the model."""
+
+    servo: Servo
+    joint: str
+    actuator: str
+    direction: float
+    zero_offset: float
+    qpos: int = -1
+    dof: int = -1
+    act: int = -1
+
+
+class Plant:
+    """A MuJoCo model and data stepped on behalf of the servos.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The rig model (``sim/pan_tilt/pan_tilt.xml``); modified in place (actuator gains).
+    channels : list of Channel
+        Which servo drives which joint and actuator.
+    """
+
+    def __init__(self, model: mujoco.MjModel, channels: list[Channel]) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.channels = channels
+        self.dt = float(model.opt.timestep)
+        self.steps = 0
+        model.actuator_ctrllimited[:] = 0
+        for ch in channels:
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ch.joint)
+            aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, ch.actuator)
+            if jid < 0 or aid < 0:
+                raise ValueError(f"model has no joint/actuator {ch.joint!r}/{ch.actuator!r}")
+            ch.qpos = int(model.jnt_qposadr[jid])
+            ch.dof = int(model.jnt_dofadr[jid])
+            ch.act = int(aid)
+            self._apply_drive(ch)
+        mujoco.mj_forward(model, self.data)
+
+    @property
+    def time(self) -> float:
+        """Physics time (s): whole steps taken × timestep."""
+        return self.steps * self.dt
+
+    # ------------------------------------------------------------------ shaft <-> joint
+
+    def shaft_angle(self, ch: Channel) -> float:
+        return ch.direction * float(self.data.qpos[ch.qpos]) + ch.zero_offset
+
+    def state(self, ch: Channel) -> tuple[float, float, float, float]:
+        """(shaft angle, shaft velocity, drive force on the shaft, damping) of a channel."""
+        d = self.data
+        s = ch.direction
+        return (
+            s * float(d.qpos[ch.qpos]) + ch.zero_offset,
+            s * float(d.qvel[ch.dof]),
+            s * float(d.actuator_force[ch.act]),
+            float(self.model.dof_damping[ch.dof]),
+        )
+
+    def drive_force(self, ch: Channel) -> float:
+        """The actuator's force on the shaft (N·m)."""
+        return ch.direction * float(self.data.actuator_force[ch.act])
+
+    def _apply_drive(self, ch: Channel) -> None:
+        m = self.model
+        servo = ch.servo
+        p = servo.profile
+        a = ch.act
+        kp, limit = servo.position_gain()
+        gain, b1, b2 = 0.0, 0.0, 0.0
+        drive = servo.drive if servo.powered else Drive.OFF
+        if drive == Drive.POSITION:
+            gain, b1 = kp, -kp
+        elif drive == Drive.VELOCITY:
+            damping = float(m.dof_damping[ch.dof])
+            gain, b2 = VELOCITY_GAIN + damping, -VELOCITY_GAIN
+        elif drive == Drive.PWM:
+            gain = p.stall_torque_nm
+        elif drive == Drive.CURRENT:
+            gain = p.stall_torque_nm / (p.stall_current_a or 1.0)
+        m.actuator_gainprm[a, 0] = gain
+        m.actuator_biasprm[a, 0] = 0.0
+        m.actuator_biasprm[a, 1] = b1
+        m.actuator_biasprm[a, 2] = b2
+        m.actuator_forcelimited[a] = 1
+        m.actuator_forcerange[a] = (-limit, limit)
+        servo.drive_changed = False
+
+    # ------------------------------------------------------------------ stepping
+
+    def step_until(self, t: float) -> float:
+        """Take whole steps until the physics time reaches `t` (s); return the time stepped."""
+        target = int(t / self.dt + 1e-9)
+        n = target - self.steps
+        if n <= 0:
+            return 0.0
+        m, d, dt = self.model, self.data, self.dt
+        ctrl = d.ctrl
+        channels = self.channels
+        for _ in range(n):
+            now = self.steps * dt
+            for ch in channels:
+                servo = ch.servo
+                if servo.drive_changed:
+                    self._apply_drive(ch)
+                u = servo.ctrl(now)
+                if servo.drive == Drive.POSITION:
+                    ctrl[ch.act] = (u - ch.zero_offset) * ch.direction
+                else:
+                    ctrl[ch.act] = u * ch.direction
+            mujoco.mj_step(m, d)
+            self.steps += 1
+        return n * dt
+
+    def joint_positions(self) -> np.ndarray:
+        """Joint angles of the channels (rad, MuJoCo's joint frame), shape (n_channels,)."""
+        return np.array([self.data.qpos[ch.qpos] for ch in self.channels])

@@ -1,0 +1,235 @@
+"""The twin as a device on the wire: packets, rules and errors of Protocol 2.0 and the X-series firmware."""
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rigctl.protocol import BROADCAST_ID, ErrorNumber, Instruction, PacketReader, crc16, encode_instruction
+from rigctl.sim.twin import FaultPlan, Twin
+
+from twin_host import Host
+
+H = bytes.fromhex
+TORQUE, LED, GOAL, PRESENT, RDT, SRL, HWERR = 64, 65, 116, 132, 9, 68, 70
+
+
+@pytest.fixture
+def host():
+    return Host(Twin())
+
+
+def test_ping_reply_has_model_number_firmware_and_a_good_crc(host):
+    (r,) = host.txrx(1, Instruction.PING)
+    raw = r.raw
+    assert raw[:8] == H("FF FF FD 00 01 07 00 55")
+    assert raw[8] == 0 and int.from_bytes(raw[9:11], "little") == 1020
+    assert raw[11] >= 38  # firmware
+    assert int.from_bytes(raw[-2:], "little") == crc16(raw[:-2])
+
+
+def test_emanual_read_of_present_position_166_byte_for_byte(host):
+    twin = host.twin
+    ch = twin.plant.channels[0]
+    twin.plant.data.qpos[ch.qpos] = (166 - 2048) * 2 * math.pi / 4096  # torque is off: place the shaft
+    host.sleep(0.01)  # pan carries no gravity load: friction holds it there
+    host.send(H("FF FF FD 00 01 07 00 02 84 00 04 00 1D 15"))
+    (r,) = host.replies()
+    assert r.raw == H("FF FF FD 00 01 08 00 55 00 A6 00 00 00 8C C0")
+
+
+def test_emanual_write_goal_position_gets_the_plain_ok_status(host):
+    assert host.write(1, TORQUE, 1, 1) == 0
+    host.send(H("FF FF FD 00 01 09 00 03 74 00 00 02 00 00 CA 89"))
+    (r,) = host.replies()
+    assert r.raw == H("FF FF FD 00 01 04 00 55 00 A1 0C")
+    assert host.read(1, GOAL, 4, signed=True) == 512
+
+
+def test_broadcast_ping_answers_in_id_order_and_broadcast_write_is_silent(host):
+    out = host.txrx(BROADCAST_ID, Instruction.PING)
+    assert [p.id for p in out] == [1, 2]
+    assert host.txrx(BROADCAST_ID, Instruction.WRITE, bytes([LED, 0, 1])) == []
+    assert host.read(1, LED, 1) == 1 and host.read(2, LED, 1) == 1
+
+
+def test_status_return_level(host):
+    host.txrx(1, Instruction.WRITE, bytes([SRL, 0, 1]))  # reply to ping and reads only
+    assert host.txrx(1, Instruction.WRITE, bytes([LED, 0, 1])) == []
+    assert host.read(1, LED, 1) == 1
+    host.txrx(1, Instruction.WRITE, bytes([SRL, 0, 0]))
+    assert host.read(1, LED, 1) is None  # level 0: ping only
+    assert [p.id for p in host.txrx(1, Instruction.PING)] == [1]
+
+
+def test_eeprom_write_with_torque_on_is_refused(host):
+    assert host.write(1, TORQUE, 1, 1) == 0
+    assert host.write(1, RDT, 0, 1) == ErrorNumber.ACCESS
+    assert host.read(1, RDT, 1) == 250
+    assert host.write(1, TORQUE, 0, 1) == 0
+    assert host.write(1, RDT, 0, 1) == 0
+    assert host.read(1, RDT, 1) == 0
+
+
+def test_write_errors(host):
+    assert host.error(1, GOAL, b"\x00\x02") == ErrorNumber.DATA_LENGTH  # half a register
+    assert host.error(1, TORQUE, b"\x02") == ErrorNumber.DATA_RANGE
+    assert host.error(1, PRESENT, b"\x00\x00\x00\x00") == ErrorNumber.ACCESS  # read-only
+    assert host.error(1, 1, b"\x00") == ErrorNumber.DATA_LENGTH  # inside Model Number
+    assert host.error(1, 14, b"\x00") == ErrorNumber.ACCESS  # unused address
+    assert host.write(1, TORQUE, 1, 1) == 0
+    assert host.write(1, GOAL, 5000, 4) == ErrorNumber.DATA_LIMIT  # beyond Max Position Limit in position mode
+    (r,) = host.txrx(1, 0x77)
+    assert r.error == ErrorNumber.INSTRUCTION
+
+
+def test_a_failed_multi_register_write_changes_nothing(host):
+    # LED (65) is fine, but 66..67 are unused: the whole write fails.
+    assert host.error(1, LED, b"\x01\x00\x00") == ErrorNumber.ACCESS
+    assert host.read(1, LED, 1) == 0
+
+
+def test_reg_write_waits_for_action(host):
+    (r,) = host.txrx(1, Instruction.REG_WRITE, bytes([LED, 0, 1]))
+    assert r.error == 0
+    assert host.read(1, LED, 1) == 0
+    assert host.read(1, 69, 1) == 1  # Registered Instruction
+    assert host.txrx(BROADCAST_ID, Instruction.ACTION) == []
+    assert host.read(1, LED, 1) == 1
+    (r,) = host.txrx(1, Instruction.ACTION)
+    assert r.error == ErrorNumber.INSTRUCTION  # nothing registered
+
+
+def test_sync_and_bulk_reads_answer_in_the_listed_order(host):
+    out = host.txrx(BROADCAST_ID, Instruction.SYNC_READ, bytes([PRESENT, 0, 4, 0, 2, 1]))
+    assert [p.id for p in out] == [2, 1]
+    out = host.txrx(BROADCAST_ID, Instruction.BULK_READ, bytes([2, 0, 0, 2, 0, 1, PRESENT, 0, 4, 0]))
+    assert [(p.id, len(p.params)) for p in out] == [(2, 2), (1, 4)]
+    assert int.from_bytes(out[0].params, "little") == 1020
+
+
+def test_fast_sync_read_is_one_packet_with_running_crcs(host):
+    host.send(encode_instruction(BROADCAST_ID, Instruction.FAST_SYNC_READ, bytes([PRESENT, 0, 4, 0, 1, 2])))
+    host.sleep(0.05)
+    raw = host.twin.read(host.t)
+    assert raw[4] == BROADCAST_ID and raw[7] == 0x55
+    assert int.from_bytes(raw[5:7], "little") == 1 + 2 * 8 == len(raw) - 7
+    assert raw[9] == 1 and raw[17] == 2
+    assert int.from_bytes(raw[14:16], "little") == crc16(raw[:14])
+    assert int.from_bytes(raw[-2:], "little") == crc16(raw[:-2])
+
+
+def test_sync_write_and_bulk_write(host):
+    host.send(encode_instruction(BROADCAST_ID, Instruction.SYNC_WRITE, bytes([LED, 0, 1, 0, 1, 1, 2, 1])))
+    assert host.replies() == []
+    assert host.read(1, LED, 1) == 1 and host.read(2, LED, 1) == 1
+    host.send(encode_instruction(BROADCAST_ID, Instruction.BULK_WRITE, bytes([1, LED, 0, 1, 0, 0, 2, RDT, 0, 1, 0, 7])))
+    assert host.replies() == []
+    assert host.read(1, LED, 1) == 0 and host.read(2, RDT, 1) == 7
+
+
+def test_reboot_clears_errors_and_ram_but_keeps_eeprom(host):
+    host.write(1, RDT, 10, 1)
+    host.write(1, TORQUE, 1, 1)
+    host.twin.inject_hardware_error(1, 0x20)
+    (r,) = host.txrx(1, Instruction.PING)
+    assert r.error & 0x80  # the alert bit
+    assert host.read(1, TORQUE, 1) == 0  # overload is in the default Shutdown mask
+    (r,) = host.txrx(1, Instruction.REBOOT)
+    assert r.error & 0x80  # the reply comes before the reboot
+    assert host.read(1, HWERR, 1) == 0
+    (r,) = host.txrx(1, Instruction.PING)
+    assert r.error == 0
+    assert host.read(1, RDT, 1) == 10
+
+
+def test_factory_reset_keeping_id_and_baud(host):
+    host.write(1, RDT, 10, 1)
+    (r,) = host.txrx(1, Instruction.FACTORY_RESET, b"\x02")
+    assert r.error == 0
+    assert host.read(1, RDT, 1) == 250
+    assert host.read(1, 7, 1) == 1 and host.read(1, 8, 1) == 3  # ID 1, 1 Mbps kept
+
+
+def test_a_host_at_the_wrong_baud_rate_hears_nothing():
+    host = Host(Twin(), baud=57600)
+    assert host.txrx(1, Instruction.PING) == []
+
+
+def test_reply_timing_is_wire_time_plus_return_delay():
+    twin = Twin()
+    ping = encode_instruction(1, Instruction.PING)
+    twin.write(ping, 0.0001)
+    # 500 µs Return Delay Time, then 14 bytes at 1 Mbps
+    assert twin.next_reply_time() == pytest.approx(0.0001 + 500e-6 + 14 * 10e-6, abs=1e-9)
+    twin = Twin(latency=0.001, return_delay=0)
+    twin.write(ping, 0.0)
+    assert twin.next_reply_time() == pytest.approx(14 * 10e-6 + 0.001, abs=1e-9)
+
+
+def test_a_corrupt_packet_is_never_acted_on(host):
+    good = bytearray(encode_instruction(1, Instruction.WRITE, bytes([LED, 0, 1])))
+    for i in range(len(good)):
+        bad = bytearray(good)
+        bad[i] ^= 0x5A
+        host.send(bytes(bad))
+        assert host.replies() == []
+    assert host.read(1, LED, 1) == 0
+    assert host.twin.reader.stats.crc_errors + host.twin.reader.stats.bad_headers > 0
+
+
+@settings(max_examples=60)
+@given(st.binary(max_size=200), st.integers(0, 10_000), st.integers(0, 255))
+def test_fuzz_random_and_corrupted_streams(noise, where, flip):
+    twin = Twin()
+    host = Host(twin)
+    write = bytearray(encode_instruction(1, Instruction.WRITE, bytes([LED, 0, 1])))
+    i = where % len(write)
+    write[i] ^= flip or 1
+    host.send(noise)
+    host.send(bytes(write))
+    host.replies()
+    host.send(noise[: len(noise) // 2])
+    host.sleep(0.01)  # the inter-byte timeout drops any partial packet
+    assert host.read(1, LED, 1) == 0  # the corrupted write never took effect
+    assert [p.id for p in host.txrx(1, Instruction.PING)] == [1]  # and the servo still answers
+
+
+def test_faults_drop_and_corrupt():
+    host = Host(Twin(faults=FaultPlan.parse("drop=1")))
+    assert host.txrx(1, Instruction.PING) == []
+    host = Host(Twin(faults=FaultPlan.parse("corrupt=1"), seed=3))
+    host.send(encode_instruction(1, Instruction.PING))
+    host.sleep(0.01)
+    raw = host.twin.read(host.t)
+    assert len(raw) == 14 and PacketReader().feed(raw) == []
+
+
+def test_fault_unplug_and_close_at_a_time():
+    twin = Twin(faults=FaultPlan.parse("unplug=2@0.5,close=2"))
+    host = Host(twin)
+    assert [p.id for p in host.txrx(BROADCAST_ID, Instruction.PING)] == [1, 2]
+    host.sleep(0.5)
+    assert [p.id for p in host.txrx(BROADCAST_ID, Instruction.PING)] == [1]
+    assert not twin.closed
+    host.sleep(1.5)
+    assert twin.closed
+
+
+def test_fault_hardware_error_sets_the_alert_bit():
+    host = Host(Twin(faults=FaultPlan.parse("hwerror=2:encoder@0.1")))
+    (r,) = host.txrx(2, Instruction.PING)
+    assert r.error == 0
+    host.sleep(0.2)
+    (r,) = host.txrx(2, Instruction.PING)
+    assert r.error & 0x80
+    assert host.read(2, HWERR, 1) == 0x08
+
+
+@pytest.mark.parametrize("spec", ["drop=2", "unplug=x", "hwerror=1:melted", "bogus=1", "latency=-1"])
+def test_bad_fault_specs_name_the_entry(spec):
+    from rigctl.sim.twin.faults import FaultError
+
+    with pytest.raises(FaultError, match=spec.split("=")[0]):
+        FaultPlan.parse(spec)
