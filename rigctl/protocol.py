@@ -20,7 +20,10 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+import functools
+import struct
+from dataclasses import dataclass
+from typing import NamedTuple
 
 __all__ = [
     "HEADER",
@@ -95,6 +98,15 @@ def _crc_table() -> tuple[int, ...]:
 
 
 _CRC_TABLE = _crc_table()
+_CRC_TABLE2: list[int] | None = None  # two bytes at a time, built on first use
+
+
+def _crc_table2() -> list[int]:
+    """CRC of every 16-bit word from a zero register: the register is 16 bits wide, so
+    ``crc' = T2[crc ^ word]`` processes two bytes in one lookup."""
+    t = _CRC_TABLE
+    hi = [((t[a] << 8) & 0xFFFF, t[a] >> 8) for a in range(256)]
+    return [h ^ t[(r ^ lo) & 0xFF] for a, (h, r) in enumerate(hi) for lo in range(256)]
 
 
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
@@ -112,10 +124,27 @@ def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     int
         The CRC, 0..65535; it goes on the wire low byte first.
     """
+    global _CRC_TABLE2
     table = _CRC_TABLE
-    for b in data:
-        crc = ((crc << 8) ^ table[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
+    n = len(data)
+    if n < 16:
+        for b in data:
+            crc = ((crc << 8) ^ table[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
+        return crc
+    if _CRC_TABLE2 is None:
+        _CRC_TABLE2 = _crc_table2()
+    t2 = _CRC_TABLE2
+    for w in struct.unpack_from(f">{n // 2}H", data):
+        crc = t2[crc ^ w]
+    if n & 1:
+        crc = ((crc << 8) ^ table[((crc >> 8) ^ data[n - 1]) & 0xFF]) & 0xFFFF
     return crc
+
+
+@functools.lru_cache(maxsize=512)
+def _crc_ok(raw: bytes) -> bool:
+    """Whether a whole packet's CRC is right (cached: a streaming host repeats its packets)."""
+    return crc16(memoryview(raw)[:-2]) == (raw[-2] | (raw[-1] << 8))
 
 
 def stuff(body: bytes | bytearray) -> bytes:
@@ -206,18 +235,18 @@ def encode_fast_status(segments: Sequence[tuple[int, int, bytes]]) -> bytes:
     """
     length = 1 + sum(len(d) + 4 for _, _, d in segments)
     out = bytearray(HEADER + bytes((BROADCAST_ID, length & 0xFF, length >> 8, STATUS)))
-    crc = crc16(out)
+    crc = 0
+    done = 0
     for error, dxl_id, data in segments:
-        seg = bytes((error & 0xFF, dxl_id & 0xFF)) + bytes(data)
-        out += seg
-        crc = crc16(seg, crc)
+        out += bytes((error & 0xFF, dxl_id & 0xFF))
+        out += data
+        crc = crc16(memoryview(out)[done:], crc)  # the running CRC, continued over the new bytes
         out += bytes((crc & 0xFF, crc >> 8))
-        crc = crc16(out[-2:], crc)
+        done = len(out) - 2
     return bytes(out)
 
 
-@dataclass(frozen=True)
-class Packet:
+class Packet(NamedTuple):
     """One decoded packet.
 
     Attributes
@@ -238,7 +267,7 @@ class Packet:
     instruction: int
     params: bytes
     error: int | None = None
-    raw: bytes = field(default=b"", repr=False)
+    raw: bytes = b""
 
     @property
     def is_status(self) -> bool:
@@ -292,6 +321,17 @@ class PacketReader:
 
     def feed(self, data: bytes | bytearray) -> list[Packet]:
         """Add received bytes; return the complete, valid packets they finish, in order."""
+        if not self._buf and len(data) >= 10 and data[:4] == HEADER and data[5] | (data[6] << 8) == len(data) - 7:
+            # The common case: exactly one whole packet.
+            raw = bytes(data)
+            if _crc_ok(raw) and (raw[7] != STATUS or len(raw) >= 11):
+                body = raw[7:-2]
+                if self._unstuff and b"\xff\xff\xfd\xfd" in body:
+                    body = unstuff(body)
+                self.stats.packets += 1
+                if body[0] == STATUS:
+                    return [Packet(raw[4], STATUS, body[2:], body[1], raw)]
+                return [Packet(raw[4], body[0], body[1:], None, raw)]
         buf = self._buf
         buf += data
         out: list[Packet] = []
@@ -322,8 +362,7 @@ class PacketReader:
             if len(buf) < total:
                 return out
             raw = bytes(buf[:total])
-            crc = raw[-2] | (raw[-1] << 8)
-            if crc16(memoryview(raw)[:-2]) != crc:
+            if not _crc_ok(raw):
                 self.stats.crc_errors += 1
                 self.stats.garbage_bytes += 1
                 del buf[:1]

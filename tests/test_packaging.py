@@ -49,3 +49,19 @@ def test_readme_quick_start_has_the_ci_test_command():
     ci = (ROOT / ".ci" / "run").read_text()
     assert "<!-- ci: test command -->" in readme and "ci: test command" in ci
     assert os.access(ROOT / ".ci" / "run", os.X_OK)
+
+
+@pytest.mark.skipif(installed_rigctl() is None, reason="rigctl is not pip-installed in this environment")
+def test_installed_twin_finds_its_models_and_answers(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    code = (
+        "import dynamixel_sdk as sdk, rigctl\n"
+        "from rigctl.transport.sdk_port import URLPortHandler\n"
+        "p = URLPortHandler('rigsim://'); p.openPort(); p.setBaudRate(1000000)\n"
+        "print(rigctl.__file__, sdk.PacketHandler(2.0).ping(p, 1)[0])\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert r.returncode == 0, r.stderr
+    where, model = r.stdout.split()
+    assert model == "1020"
+    assert "site-packages" in where  # the wheel, not the checkout

@@ -109,3 +109,17 @@ def test_fast_status_layout_matches_the_sdk_parser():
     assert int.from_bytes(pkt[-2:], "little") == crc16(pkt[:-2])
     assert pkt[4] == BROADCAST_ID
     assert split_fast_status(pkt[8:-2], 4) == segments
+
+
+def _crc_bitwise(data: bytes, crc: int = 0) -> int:
+    """CRC-16/BUYPASS the slow way: one bit at a time (an independent reference)."""
+    for b in data:
+        crc ^= b << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+    return crc
+
+
+@given(st.binary(max_size=300), st.integers(0, 0xFFFF))
+def test_crc_matches_a_bitwise_reference_at_every_length(data, start):
+    assert crc16(data, start) == _crc_bitwise(data, start)

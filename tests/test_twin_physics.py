@@ -185,3 +185,24 @@ def test_unplugged_servo_goes_silent_and_limp():
     (r,) = host.txrx(1, Instruction.PING)
     assert r.error == 0
     assert host.read(1, TORQUE, 1) == 0  # it booted
+
+
+def test_velocity_mode_reaches_the_goal_velocity(host):
+    host.write(1, TORQUE, 0, 1)
+    assert host.write(1, MODE, 1, 1) == 0
+    host.write(1, TORQUE, 1, 1)
+    assert host.write(1, 104, 50, 4) == 0  # Goal Velocity: 50 × 0.229 rev/min = 1.2 rad/s
+    host.sleep(0.5)
+    assert host.read(1, PVEL, 4, signed=True) == pytest.approx(50, abs=2)
+    assert host.write(1, 104, 500, 4) == ErrorNumber.DATA_LIMIT  # in range, but beyond Velocity Limit (200)
+
+
+def test_pwm_mode_runs_at_the_speed_its_duty_allows(host):
+    host.write(1, TORQUE, 0, 1)
+    assert host.write(1, MODE, 16, 1) == 0
+    host.write(1, TORQUE, 1, 1)
+    assert host.write(1, 100, 300, 2) == 0  # Goal PWM 300/885
+    host.sleep(0.5)
+    # steady state: duty × stall torque = damping × speed + friction
+    expected = (300 / 885 * XM.stall_torque_nm - 0.06) / (XM.stall_torque_nm / XM.no_load_speed_rad_s)
+    assert host.read(1, PVEL, 4, signed=True) * XM.velocity_unit == pytest.approx(expected, rel=0.05)

@@ -233,3 +233,36 @@ def test_bad_fault_specs_name_the_entry(spec):
 
     with pytest.raises(FaultError, match=spec.split("=")[0]):
         FaultPlan.parse(spec)
+
+
+def test_replies_are_byte_stuffed(host):
+    # Goal Position -131 073 (extended mode) is FF FF FD FF on the wire, in both directions.
+    host.txrx(1, Instruction.WRITE, bytes([11, 0, 4]))  # Operating Mode 4 (torque is off)
+    assert host.write(1, TORQUE, 1, 1) == 0
+    assert host.write(1, GOAL, -131073, 4) == 0
+    host.send(encode_instruction(1, Instruction.READ, bytes([GOAL, 0, 4, 0])))
+    host.sleep(0.01)
+    raw = host.twin.read(host.t)
+    assert H("FF FF FD FD FF") in raw  # stuffed ...
+    (r,) = PacketReader().feed(raw)
+    assert int.from_bytes(r.params, "little", signed=True) == -131073  # ... and unstuffed again
+
+
+def test_the_rig_file_chooses_the_servo_models():
+    from rigctl.rig import parse_rig
+
+    import tomllib
+    from pathlib import Path
+
+    data = tomllib.loads((Path(__file__).parents[1] / "sim" / "pan_tilt" / "rig.toml").read_text())
+    data["tilt"]["model"] = "XL430-W250"
+    data["tilt"]["min"] = -60.0
+    twin = Twin(parse_rig(data, "test"))
+    host = Host(twin)
+    (r,) = host.txrx(2, Instruction.PING)
+    assert int.from_bytes(r.params[:2], "little") == 1060
+    # the XL430 reports Present Load (126) where the XM430 reports Present Current
+    assert twin.servo(2).table.has("Present Load") and not twin.servo(2).table.has("Present Current")
+    # and the physics follows its datasheet: a weaker actuator
+    tilt = twin.plant.channels[1]
+    assert twin.plant.model.actuator_forcerange[tilt.act][1] == pytest.approx(1.4)

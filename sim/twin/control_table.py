@@ -17,7 +17,7 @@ business (:mod:`rigctl.sim.twin.servo`); this module only knows the table.
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from rigctl.profiles import Profile, Register
 from rigctl.protocol import ErrorNumber
@@ -25,8 +25,7 @@ from rigctl.protocol import ErrorNumber
 __all__ = ["ControlTable", "WriteResult"]
 
 
-@dataclass(frozen=True)
-class WriteResult:
+class WriteResult(NamedTuple):
     """Outcome of :meth:`ControlTable.check_write`: an error number and the registers touched."""
 
     error: int
@@ -46,7 +45,7 @@ class ControlTable:
         Initial ID (EEPROM), default 1.
     """
 
-    def __init__(self, profile: Profile, firmware: int, dxl_id: int = 1) -> None:
+    def __init__(self, profile: Profile, firmware: int, dxl_id: int = 1, watch: tuple[str, ...] | None = None) -> None:
         self.profile = profile
         self.firmware = int(firmware)
         self._regs = sorted(profile.registers.values(), key=lambda r: r.address)
@@ -61,10 +60,10 @@ class ControlTable:
             r.name: (struct.Struct(fmt[(r.size, r.signed)]), r.address, (1 << (8 * r.size)) - 1) for r in self._regs
         }
         self.mem = bytearray(self.size)
-        #: Bumped by every write through :meth:`set`, :meth:`commit` or :meth:`reset`, so that
-        #: callers can cache values derived from the table.  (The servo's own bulk update of
-        #: the Present registers does not bump it.)
+        #: Bumped by every change of a watched register (through :meth:`set`, :meth:`commit` or
+        #: :meth:`reset`), so that callers can cache values derived from them.
         self.version = 0
+        self._watched = frozenset(r.name for r in self._regs) if watch is None else frozenset(watch)
         self.reset(keep_eeprom=False)
         self.set("ID", dxl_id)
 
@@ -98,7 +97,8 @@ class ControlTable:
         else:
             value &= mask
         st.pack_into(self.mem, address, value)
-        self.version += 1
+        if name in self._watched:
+            self.version += 1
 
     def has(self, name: str) -> bool:
         return name in self._slots
@@ -107,7 +107,8 @@ class ControlTable:
         bits = 8 * r.size
         value &= (1 << bits) - 1
         self.mem[r.address : r.end] = value.to_bytes(r.size, "little")
-        self.version += 1
+        if r.name in self._watched:
+            self.version += 1
 
     def reset(self, *, keep_eeprom: bool, keep: tuple[str, ...] = ()) -> None:
         """Load defaults: RAM only (reboot) or everything (factory reset), keeping `keep` by name."""
@@ -135,6 +136,14 @@ class ControlTable:
         n = len(data)
         if n < 1:
             return WriteResult(ErrorNumber.DATA_LENGTH)
+        r = self._by_addr.get(address)
+        if r is not None and r.size == n:  # the common case: one whole register
+            if not r.writable or (r.eeprom and torque_on):
+                return WriteResult(ErrorNumber.ACCESS)
+            value = int.from_bytes(data, "little", signed=r.signed)
+            if (r.minimum is not None and value < r.minimum) or (r.maximum is not None and value > r.maximum):
+                return WriteResult(ErrorNumber.DATA_RANGE)
+            return WriteResult(ErrorNumber.OK, ((r, value),))
         if address < 0 or address + n > self.size:
             return WriteResult(ErrorNumber.ACCESS)
         touched: list[tuple[Register, int]] = []

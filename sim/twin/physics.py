@@ -70,6 +70,9 @@ class Plant:
         self.dt = float(model.opt.timestep)
         self.steps = 0
         model.actuator_ctrllimited[:] = 0
+        # The rig touches nothing: its hard stops are joint limits, its self-contacts excluded.
+        # Skipping collision detection saves a fifth of each step.
+        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         for ch in channels:
             jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ch.joint)
             aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, ch.actuator)
@@ -80,6 +83,9 @@ class Plant:
             ch.act = int(aid)
             self._apply_drive(ch)
         mujoco.mj_forward(model, self.data)
+        # MjData's arrays are fixed views; fetching them once saves a wrapper call per access.
+        self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._force, self._ctrl = self.data.actuator_force, self.data.ctrl
 
     @property
     def time(self) -> float:
@@ -89,22 +95,21 @@ class Plant:
     # ------------------------------------------------------------------ shaft <-> joint
 
     def shaft_angle(self, ch: Channel) -> float:
-        return ch.direction * float(self.data.qpos[ch.qpos]) + ch.zero_offset
+        return ch.direction * float(self._qpos[ch.qpos]) + ch.zero_offset
 
     def state(self, ch: Channel) -> tuple[float, float, float, float]:
         """(shaft angle, shaft velocity, drive force on the shaft, damping) of a channel."""
-        d = self.data
         s = ch.direction
         return (
-            s * float(d.qpos[ch.qpos]) + ch.zero_offset,
-            s * float(d.qvel[ch.dof]),
-            s * float(d.actuator_force[ch.act]),
+            s * float(self._qpos[ch.qpos]) + ch.zero_offset,
+            s * float(self._qvel[ch.dof]),
+            s * float(self._force[ch.act]),
             float(self.model.dof_damping[ch.dof]),
         )
 
     def drive_force(self, ch: Channel) -> float:
         """The actuator's force on the shaft (N·m)."""
-        return ch.direction * float(self.data.actuator_force[ch.act])
+        return ch.direction * float(self._force[ch.act])
 
     def _apply_drive(self, ch: Channel) -> None:
         m = self.model
@@ -140,21 +145,31 @@ class Plant:
         if n <= 0:
             return 0.0
         m, d, dt = self.model, self.data, self.dt
-        ctrl = d.ctrl
-        channels = self.channels
-        for _ in range(n):
-            now = self.steps * dt
-            for ch in channels:
-                servo = ch.servo
+        ctrl = self._ctrl
+        step = mujoco.mj_step
+        position = Drive.POSITION
+        chans = [(ch, ch.servo, ch.act, ch.zero_offset, ch.direction) for ch in self.channels]
+        k = self.steps
+        end = k + n
+        while k < end:
+            now = k * dt
+            horizon = float("inf")
+            for ch, servo, act, offset, sign in chans:
                 if servo.drive_changed:
                     self._apply_drive(ch)
                 u = servo.ctrl(now)
-                if servo.drive == Drive.POSITION:
-                    ctrl[ch.act] = (u - ch.zero_offset) * ch.direction
-                else:
-                    ctrl[ch.act] = u * ch.direction
-            mujoco.mj_step(m, d)
-            self.steps += 1
+                ctrl[act] = (u - offset) * sign if servo.drive == position else u * sign
+                h = servo.steady_until(now)
+                if h < horizon:
+                    horizon = h
+            if horizon > (end - 1) * dt:
+                # Every ctrl stays constant to the end: let MuJoCo take the steps in one call.
+                step(m, d, end - k)
+                k = end
+            else:
+                step(m, d)
+                k += 1
+        self.steps = end
         return n * dt
 
     def joint_positions(self) -> np.ndarray:

@@ -53,6 +53,11 @@ TEMPERATURE_C = 35
 #: In-position window (pulses) for Moving Status bit 0 once the profile has finished.
 IN_POSITION_PULSES = 20
 _GOALS = ("Goal Position", "Goal Velocity", "Goal PWM", "Goal Current")
+#: Registers the hot paths read through :meth:`Servo._cached`.
+_CACHED = ("ID", "Baud Rate", "Return Delay Time", "Status Return Level", "Hardware Error Status",
+           "Torque Enable", "Operating Mode", "PWM Limit", "Position P Gain", "Moving Threshold",
+           "Bus Watchdog", "Min Position Limit", "Max Position Limit", "Velocity Limit", "Drive Mode",
+           "Profile Velocity", "Profile Acceleration", "Shutdown")
 _PULSES_PER_RAD = 4096 / (2 * math.pi)
 _TURN = 4096
 
@@ -90,8 +95,9 @@ class Servo:
     ) -> None:
         self.profile = profile
         fw = firmware if firmware is not None else max(profile.firmware_min, min(52, profile.firmware_max))
-        self.table = ControlTable(profile, fw, dxl_id)
+        self.table = ControlTable(profile, fw, dxl_id, watch=_CACHED)
         self._version = -1
+        self._fast = profile.supports_fast_sync_read(fw)
         codes = {b: c for c, b in profile.baud_rates.items()}
         if baud not in codes:
             raise ValueError(f"{profile.model} cannot run at {baud} bit/s; it knows {sorted(codes)}")
@@ -99,6 +105,8 @@ class Servo:
         if return_delay is not None:
             self.table.set("Return Delay Time", return_delay)
         self.powered = True
+        #: Callable returning the shaft angle (rad); the twin connects it to the plant.
+        self.shaft_angle = lambda: 0.0
         self._has_current = self.table.has("Present Current") and bool(profile.current_unit)
         self._has_load = self.table.has("Present Load")
         # Realtime Tick .. Position Trajectory (120..143) are one block on every X-series model;
@@ -112,6 +120,11 @@ class Servo:
         self._static_registers()
 
     # ------------------------------------------------------------------ state
+
+    @property
+    def fast_sync_read(self) -> bool:
+        """Whether this servo's model and firmware answer Fast Sync/Bulk Read."""
+        return self._fast
 
     def _cached(self) -> None:
         """Refresh the values derived from the table when it has changed (hot paths read them)."""
@@ -130,6 +143,11 @@ class Servo:
         kp = (tab.get("Position P Gain") / 128.0) / 885.0 * p.stall_torque_nm * _PULSES_PER_RAD
         self._c_gain = (kp, p.stall_torque_nm * pwm_limit)
         self._c_threshold = tab.get("Moving Threshold")
+        self._c_watchdog = tab.get("Bus Watchdog")
+        self._c_limits = (tab.get("Min Position Limit"), tab.get("Max Position Limit"))
+        self._c_vlimit = tab.get("Velocity Limit")
+        self._c_drive_mode = tab.get("Drive Mode")
+        self._c_profile = (tab.get("Profile Velocity"), tab.get("Profile Acceleration"))
         self._version = tab.version
 
     @property
@@ -241,6 +259,12 @@ class Servo:
             return self._velocity_goal
         return self._open_loop
 
+    def steady_until(self, t: float) -> float:
+        """Until when (s) :meth:`ctrl` keeps the value it has at `t` (`t` itself if it changes next step)."""
+        if self.drive == Drive.POSITION and t < self.motion.end:
+            return t
+        return self._wd_deadline
+
     # ------------------------------------------------------------------ sensing
 
     def track(self, t: float, force: float, dt: float) -> None:
@@ -288,18 +312,20 @@ class Servo:
         positional = self.drive == Drive.POSITION
         m = self.motion
         ongoing = positional and t < m.end
-        if positional:
+        if ongoing:
             traj_p, traj_v = m.at(t)
+            traj_p = round(traj_p)
+            traj_v = round(traj_v / _PULSES_PER_RAD / p.velocity_unit)
+        elif positional:
+            traj_p, traj_v = round(m.goal), 0
         else:
-            traj_p, traj_v = present, 0.0
-        traj_p = round(traj_p)
-        traj_v = round(traj_v / _PULSES_PER_RAD / p.velocity_unit)
+            traj_p, traj_v = present, 0
         self._cached()
         moving = 1 if ongoing or abs(velocity) > self._c_threshold else 0
         status = (m.kind << 4) if positional else 0
         if ongoing:
             status |= 0x02
-        elif positional and abs(tab.get("Goal Position") - present) <= IN_POSITION_PULSES:
+        elif positional and abs(m.goal - present) <= IN_POSITION_PULSES:
             status |= 0x01
         if self._block is not None:
             self._block.pack_into(tab.mem, 120, tick, moving, status, pwm, load, velocity, present, traj_v, traj_p)
@@ -341,14 +367,17 @@ class Servo:
 
     def touch(self, t: float) -> None:
         """A packet addressed to this servo arrived at `t` (feeds the Bus Watchdog)."""
+        self._wd_last = t
+        if self._wd_deadline == math.inf:
+            return  # not armed (arming happens on the writes that enable it)
         if t >= self._wd_deadline:
             self._trip_watchdog(t)
-        self._wd_last = t
         self._arm_watchdog()
 
     def _arm_watchdog(self) -> None:
-        wd = self.table.get("Bus Watchdog")
-        if self.torque_on and 1 <= wd <= 127:
+        self._cached()
+        wd = self._c_watchdog
+        if self._c_torque and 1 <= wd <= 127:
             self._wd_deadline = self._wd_last + wd * self.profile.bus_watchdog_unit
         else:
             self._wd_deadline = math.inf
@@ -411,20 +440,24 @@ class Servo:
     def check_write(self, address: int, data: bytes):
         """Validate a write against the table and the servo's state; a WriteResult."""
         tab = self.table
-        result = tab.check_write(address, data, self.torque_on)
+        self._cached()
+        result = tab.check_write(address, data, self._c_torque)
         if result.error:
             return result
-        tripped = tab.get("Bus Watchdog") & 0xFF == 0xFF
-        mode = self.mode
+        tripped = self._c_watchdog & 0xFF == 0xFF
+        mode = self._c_mode
         for reg, value in result.registers:
             name = reg.name
+            if name == "Goal Position":
+                if tripped:
+                    return type(result)(ErrorNumber.DATA_RANGE)
+                if mode == "position" and not self._c_limits[0] <= value <= self._c_limits[1]:
+                    return type(result)(ErrorNumber.DATA_LIMIT)
+                continue
             if name in _GOALS and tripped:
                 return type(result)(ErrorNumber.DATA_RANGE)
             if name == "Bus Watchdog" and tripped and value != 0:
                 return type(result)(ErrorNumber.DATA_RANGE)
-            if name == "Goal Position" and mode == "position":
-                if not tab.get("Min Position Limit") <= value <= tab.get("Max Position Limit"):
-                    return type(result)(ErrorNumber.DATA_LIMIT)
             if name == "Goal Velocity" and abs(value) > tab.get("Velocity Limit"):
                 return type(result)(ErrorNumber.DATA_LIMIT)
             if name == "Goal PWM" and abs(value) > tab.get("PWM Limit"):
@@ -437,7 +470,7 @@ class Servo:
                 return type(result)(ErrorNumber.RESULT_FAIL)
         return result
 
-    def write(self, address: int, data: bytes, t: float, q: float) -> int:
+    def write(self, address: int, data: bytes, t: float, q: float | None = None) -> int:
         """Check and perform a write at time `t` (joint angle `q`); return the error number."""
         result = self.check_write(address, data)
         if result.error:
@@ -445,9 +478,17 @@ class Servo:
         self.commit(result, t, q)
         return ErrorNumber.OK
 
-    def commit(self, result, t: float, q: float) -> None:
-        """Store a checked write and run its side effects."""
+    def commit(self, result, t: float, q: float | None) -> None:
+        """Store a checked write and run its side effects (`q`: shaft angle, None to ask the plant)."""
         tab = self.table
+        regs = result.registers
+        if len(regs) == 1 and regs[0][0].name == "Goal Position":  # the streaming case
+            tab.commit(result)
+            if self.drive == Drive.POSITION:
+                self._new_goal(t)
+            return
+        if q is None:
+            q = self.shaft_angle()
         before_mode = tab.get("Operating Mode")
         tab.commit(result)
         names = {reg.name for reg, _ in result.registers}
@@ -476,17 +517,17 @@ class Servo:
 
     def _new_goal(self, t: float) -> None:
         tab = self.table
+        self._cached()
         p, v = self.motion.at(t)
         goal = float(tab.get("Goal Position"))
-        pv = tab.get("Profile Velocity")
-        pa = tab.get("Profile Acceleration")
+        pv, pa = self._c_profile
         unit_v = self.profile.velocity_unit * _PULSES_PER_RAD  # pulses/s per unit
         unit_a = self.profile.acceleration_unit * _PULSES_PER_RAD
-        if tab.get("Drive Mode") & 0x04:
+        if self._c_drive_mode & 0x04:
             tu = self.profile.profile_time_unit
             self.motion = plan_profile(t, p, v, goal, 0.0, 0.0, time_based=True, move_time=pv * tu, accel_time=pa * tu)
         else:
-            vlimit = tab.get("Velocity Limit")
+            vlimit = self._c_vlimit
             if vlimit and pv > vlimit:
                 pv = vlimit
             self.motion = plan_profile(t, p, v, goal, pv * unit_v, pa * unit_a)

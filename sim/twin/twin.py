@@ -128,6 +128,8 @@ class Twin:
             channels.append(Channel(servo, name, name, float(joint.direction), float(joint.zero_offset)))
         self.plant = Plant(model, channels)
         self.servos: tuple[Servo, ...] = tuple(ch.servo for ch in channels)
+        for ch in channels:
+            ch.servo.shaft_angle = lambda ch=ch: self.plant.shaft_angle(ch)
         self._channel = {id(ch.servo): ch for ch in channels}
         self.reader = PacketReader()
         self.stats = TwinStats()
@@ -411,7 +413,7 @@ class Twin:
         missing = False
         for sid in p[4:]:
             s = by_id.get(sid)
-            if s is None or (fast and not s.profile.supports_fast_sync_read(s.table.firmware)):
+            if s is None or (fast and not s.fast_sync_read):
                 missing = True
                 continue
             s.touch(t)
@@ -419,7 +421,7 @@ class Twin:
             if fast:
                 if not missing:
                     first = first or s
-                    segments.append((s.error_byte(err), s.id, data if not err else bytes(length)))
+                    segments.append((s.error_byte(err), sid, data if not err else bytes(length)))
             else:
                 bus_free = self._reply(s, err, data, pkt.instruction, t, bus_free)
         if fast and first is not None:
@@ -446,7 +448,7 @@ class Twin:
             s = by_id.get(p[i])
             if s is not None:
                 s.touch(t)
-                s.write(address, p[i + 1 : i + step], t, self._q(s))
+                s.write(address, p[i + 1 : i + step], t)
         return bus_free
 
     def _bulk_read(self, pkt, p, servos, targets, t, bus_free):
@@ -462,7 +464,7 @@ class Twin:
             s = by_id.get(p[i])
             address, length = _u16(p, i + 1), _u16(p, i + 3)
             full_length += length + 4
-            if s is None or (fast and not s.profile.supports_fast_sync_read(s.table.firmware)):
+            if s is None or (fast and not s.fast_sync_read):
                 missing = True
                 continue
             s.touch(t)
@@ -489,7 +491,7 @@ class Twin:
             s = by_id.get(sid)
             if s is not None and len(data) == length:
                 s.touch(t)
-                s.write(address, data, t, self._q(s))
+                s.write(address, data, t)
         return bus_free
 
 
