@@ -12,11 +12,11 @@ import sys
 from collections.abc import Sequence
 
 from . import __version__
-from .commands import emulate, plan
+from .commands import emulate, info, plan, scan
 from .errors import RigctlError
 
 #: Subcommand modules, each with ``add_parser(subparsers)`` and ``run(args) -> int``.
-COMMANDS = (plan, emulate)
+COMMANDS = (plan, emulate, scan, info)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -147,6 +147,17 @@ def _crc_ok(raw: bytes) -> bool:
     return crc16(memoryview(raw)[:-2]) == (raw[-2] | (raw[-1] << 8))
 
 
+def _false_header(body: bytes) -> int:
+    """Index of the first ``FF FF FD`` in a received `body` that is not stuffed (not followed by
+    ``FD`` inside the body), or −1."""
+    i = body.find(b"\xff\xff\xfd")
+    while i >= 0:
+        if body[i + 3 : i + 4] != b"\xfd":
+            return i
+        i = body.find(b"\xff\xff\xfd", i + 4)
+    return -1
+
+
 def stuff(body: bytes | bytearray) -> bytes:
     """Insert ``FD`` after every ``FF FF FD`` in `body` (INST through the last parameter).
 
@@ -219,7 +230,7 @@ def encode_status(dxl_id: int, error: int, params: bytes | bytearray = b"") -> b
     return _frame(dxl_id, stuff(bytes((STATUS, error & 0xFF)) + bytes(params)))
 
 
-def encode_fast_status(segments: Sequence[tuple[int, int, bytes]]) -> bytes:
+def encode_fast_status(segments: Sequence[tuple[int, int, bytes]], length: int | None = None) -> bytes:
     """The single status packet of a Fast Sync Read or Fast Bulk Read (never stuffed).
 
     Parameters
@@ -227,13 +238,17 @@ def encode_fast_status(segments: Sequence[tuple[int, int, bytes]]) -> bytes:
     segments : sequence of (error, id, data)
         One per servo, in the order they answer.  Each segment but the last is followed by the
         running CRC of the packet so far; the last one's CRC is the packet's own.
+    length : int, optional
+        The LEN to announce, when it differs from what `segments` fill (a chain cut short by a
+        silent servo: the first servo announces the whole packet).
 
     Returns
     -------
     bytes
         ``FF FF FD 00 FE LEN 55 [ERR ID DATA CRC]...``.
     """
-    length = 1 + sum(len(d) + 4 for _, _, d in segments)
+    if length is None:
+        length = 1 + sum(len(d) + 4 for _, _, d in segments)
     out = bytearray(HEADER + bytes((BROADCAST_ID, length & 0xFF, length >> 8, STATUS)))
     crc = 0
     done = 0
@@ -290,7 +305,8 @@ class PacketReader:
 
     Feed it bytes as they arrive; it returns every complete packet whose CRC is right.  A packet
     with a wrong CRC, a reserved byte other than 0, a length below the minimum or above
-    :data:`MAX_PACKET` is dropped and the search for the next header restarts one byte after
+    :data:`MAX_PACKET`, or an unstuffed ``FF FF FD`` inside it (which the protocol reads as the
+    next packet's header) is dropped and the search for the next header restarts one byte after
     the false one, so a corrupt packet is never returned and a good one after it is not lost.
 
     Parameters
@@ -324,8 +340,8 @@ class PacketReader:
         if not self._buf and len(data) >= 10 and data[:4] == HEADER and data[5] | (data[6] << 8) == len(data) - 7:
             # The common case: exactly one whole packet.
             raw = bytes(data)
-            if _crc_ok(raw) and (raw[7] != STATUS or len(raw) >= 11):
-                body = raw[7:-2]
+            body = raw[7:-2]
+            if _crc_ok(raw) and (raw[7] != STATUS or len(raw) >= 11) and not (self._unstuff and _false_header(body) >= 0):
                 if self._unstuff and b"\xff\xff\xfd\xfd" in body:
                     body = unstuff(body)
                 self.stats.packets += 1
@@ -362,6 +378,15 @@ class PacketReader:
             if len(buf) < total:
                 return out
             raw = bytes(buf[:total])
+            if self._unstuff:
+                j = _false_header(raw[7:-2])
+                if j >= 0:
+                    # An unstuffed FF FF FD inside the packet is, by the protocol, the header of
+                    # the next packet: this one was cut short (or sent unstuffed).  Resync there.
+                    self.stats.bad_headers += 1
+                    self.stats.garbage_bytes += 7 + j
+                    del buf[: 7 + j]
+                    continue
             if not _crc_ok(raw):
                 self.stats.crc_errors += 1
                 self.stats.garbage_bytes += 1

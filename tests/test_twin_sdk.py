@@ -147,11 +147,17 @@ def test_rigsim_runs_on_the_virtual_clock(rigsim_port):
     ser.sleep(30.0)  # thirty simulated seconds
     assert time.perf_counter() - wall < 10
     assert ser.clock - t0 == pytest.approx(30.0)
-    # a missing reply times out after the SDK's timeout, in virtual time
+    # a missing reply times out after the packet timeout, in virtual time: wire time + 2 ms
+    # (an in-process twin has no adapter latency; the stock SDK would wait 2 × 16 ms more)
     t0 = ser.clock
     _, comm, _ = ph.ping(rigsim_port, 9)
     assert comm == sdk.COMM_RX_TIMEOUT
-    assert 0.02 < ser.clock - t0 < 0.1
+    assert 0.002 < ser.clock - t0 < 0.004
+    slow = URLPortHandler("rigsim://", latency=0.016)
+    assert slow.openPort() and slow.setBaudRate(1_000_000)
+    t0 = slow.ser.clock
+    assert ph.ping(slow, 9)[1] == sdk.COMM_RX_TIMEOUT
+    assert 0.034 < slow.ser.clock - t0 < 0.037
 
 
 def test_rigsim_options_and_errors():

@@ -1,27 +1,54 @@
-"""``dynamixel_sdk.PortHandler`` for any pyserial URL, on the twin's virtual clock where there is one.
+"""``dynamixel_sdk.PortHandler`` for any pyserial URL, with a packet timeout fitted to the adapter.
 
 The SDK opens ``serial.Serial(port=...)`` directly, so pyserial URLs (``rigsim://``,
 ``socket://``, ``spy://``) do not work with it (REFERENCE.md §3).  :class:`URLPortHandler`
 overrides ``setupPort`` — the one place the SDK makes its port — to call
-``serial.serial_for_url``; device paths work as before.
+``serial.serial_for_url``; device paths work as before.  It also fixes two costs of the stock
+handler:
+
+- **Packet timeout.** The SDK waits wire time + 2 × 16 ms + 2 ms for every reply (the FTDI
+  default latency timer, whatever the adapter); here the latency is a parameter — by default read
+  from the adapter's sysfs ``latency_timer`` for ``/dev/ttyUSB*``, 0 for pseudo-terminals and
+  ``rigsim://``, 16 ms otherwise.
+- **Busy-waiting.** The SDK polls a non-blocking port in a loop; here a read blocks in the OS
+  (pyserial's timeout) until the bytes arrive or the packet times out, so waiting costs no CPU.
 
 On a ``rigsim://`` port the SDK's packet timeout runs on the virtual clock: every time the SDK
-asks for the time (once per poll of its receive loop) the host declares :data:`POLL_S` of
-waiting, so a missing reply times out after the SDK's usual timeout in *virtual* time — the same
-number of polls on every run, whatever the machine's speed.
+asks for the time (once per poll of its receive loop) the host declares :data:`POLL_S` of waiting,
+so a missing reply times out after the usual timeout in *virtual* time.
 """
 
 from __future__ import annotations
+
+import os
+import re
 
 import serial
 from dynamixel_sdk import PortHandler
 
 from . import register
 
-__all__ = ["URLPortHandler", "POLL_S"]
+__all__ = ["URLPortHandler", "POLL_S", "adapter_latency"]
 
 #: Virtual time one poll of the SDK's receive loop costs on a rigsim:// port (s).
 POLL_S = 1e-4
+#: Latency assumed for adapters whose latency timer cannot be read (FTDI default), s.
+DEFAULT_LATENCY = 0.016
+
+
+def adapter_latency(port_name: str) -> float:
+    """The USB adapter's latency timer for `port_name` (s): sysfs for ttyUSB, 0 for ptys and URLs."""
+    if "://" in port_name or port_name.startswith("/dev/pts/"):
+        return 0.0
+    real = os.path.realpath(port_name)
+    m = re.fullmatch(r"/dev/(ttyUSB\d+)", real)
+    if m:
+        try:
+            with open(f"/sys/bus/usb-serial/devices/{m.group(1)}/latency_timer") as f:
+                return int(f.read().strip()) / 1000.0
+        except (OSError, ValueError):
+            pass
+    return DEFAULT_LATENCY
 
 
 class URLPortHandler(PortHandler):
@@ -31,11 +58,14 @@ class URLPortHandler(PortHandler):
     ----------
     port_name : str
         A device path (``/dev/ttyUSB0``, ``/dev/pts/3``) or a pyserial URL (``rigsim://``).
+    latency : float, optional
+        The adapter's latency (s) for packet timeouts; default :func:`adapter_latency`.
     """
 
-    def __init__(self, port_name: str) -> None:
+    def __init__(self, port_name: str, latency: float | None = None) -> None:
         register()
         super().__init__(port_name)
+        self.latency = adapter_latency(port_name) if latency is None else float(latency)
 
     @property
     def virtual(self) -> bool:
@@ -43,8 +73,13 @@ class URLPortHandler(PortHandler):
         return self.ser is not None and hasattr(self.ser, "clock") and hasattr(self.ser, "twin")
 
     def setupPort(self, cflag_baud) -> bool:  # noqa: N802 - the SDK's name
-        if self.is_open:
-            self.closePort()
+        if self.is_open and self.ser is not None and self.ser.is_open:
+            # A new baud rate on an open port: reconfigure it (the SDK closes and reopens, which
+            # for rigsim:// would make a new twin and for a device drops what is in flight).
+            self.ser.baudrate = self.baudrate
+            self.ser.reset_input_buffer()
+            self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+            return True
         self.ser = serial.serial_for_url(
             self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS, timeout=0
         )
@@ -52,6 +87,23 @@ class URLPortHandler(PortHandler):
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         return True
+
+    def setPacketTimeout(self, packet_length) -> None:  # noqa: N802 - the SDK's name
+        # The SDK: wire + 2 × LATENCY_TIMER (16 ms) + 2 ms.  Here: wire + 2 × this adapter's latency + 2 ms.
+        self.setPacketTimeoutMillis(self.tx_time_per_byte * packet_length + 2000.0 * self.latency + 2.0)
+
+    def setPacketTimeoutMillis(self, msec) -> None:  # noqa: N802 - the SDK's name
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = msec
+        if not self.virtual:
+            # Reads block in the OS for up to the packet timeout instead of busy-polling.  Setting
+            # pyserial's timeout reconfigures the tty, so only when it changes.
+            wanted = round(msec / 1000.0, 4)
+            if self.ser.timeout != wanted:
+                self.ser.timeout = wanted
+
+    def readPort(self, length):  # noqa: N802 - the SDK's name
+        return list(self.ser.read(length))
 
     def getCurrentTime(self) -> float:  # noqa: N802 - the SDK's name
         if self.virtual:

@@ -429,11 +429,9 @@ class Twin:
         return bus_free
 
     def _fast_reply(self, first: Servo, segments, full_length: int, t, bus_free):
-        packet = encode_fast_status(segments)
-        if full_length != 1 + sum(len(d) + 4 for _, _, d in segments):
-            # A servo in the chain is missing: the ones after it never append, so the packet
-            # is cut short of what its LEN announces (and its last CRC is a running one).
-            packet = packet[:5] + full_length.to_bytes(2, "little") + packet[7:]
+        # If a servo in the chain is missing, the ones after it never append: the packet is cut
+        # short of the LEN the first servo announced (and its last CRC is a running one).
+        packet = encode_fast_status(segments, length=full_length)
         if first.status_return_level == 0:
             return bus_free
         return self._send(packet, first, t, bus_free)

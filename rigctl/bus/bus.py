@@ -1,0 +1,543 @@
+"""The Dynamixel bus: the one class the rest of rigctl talks to servos through.
+
+Every transaction goes through the official ``dynamixel-sdk`` (with its protocol defects fixed in
+:mod:`rigctl.bus.sdk_fixes`), under one lock, so callers on several threads are serialised rather
+than refused with the SDK's "port busy".  Values above this layer are SI (radians, rad/s, A, s);
+addresses and units come from :mod:`rigctl.profiles`.  Angles are the servo's own (see
+:mod:`rigctl.bus.registers`).
+
+Errors are typed (:mod:`rigctl.bus.errors`), each with one line naming the servo, the port and the
+cause, and a hint: a silent servo suggests ``rigctl scan``; a hardware error says which bit and
+what to do; several timeouts in a row mean the bus is gone.
+"""
+
+from __future__ import annotations
+
+import errno
+import threading
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import serial
+from dynamixel_sdk import (
+    BROADCAST_ID,
+    COMM_RX_CORRUPT,
+    COMM_RX_TIMEOUT,
+    COMM_SUCCESS,
+    GroupBulkRead,
+    GroupSyncWrite,
+)
+
+from ..profiles import Profile, load_profile, profile_for_model_number, to_signed
+from ..protocol import ALERT_BIT, crc16
+from ..transport.sdk_port import URLPortHandler
+from .errors import (
+    BusError,
+    CorruptReplyError,
+    ModelMismatchError,
+    NoResponseError,
+    PortNotFoundError,
+    PortPermissionError,
+    RepeatedTimeoutsError,
+    ServoHardwareError,
+    ServoStatusError,
+)
+from .hardware import decode_hardware_error, hardware_hint, status_words
+from .registers import from_si, to_si
+from .sdk_fixes import FixedPacketHandler
+
+__all__ = ["Bus", "ServoInfo", "JointState", "SIM_PORT", "X_SERIES_BAUDS", "resolve_port"]
+
+#: The in-process twin.
+SIM_PORT = "sim"
+#: Baud rates X-series servos can use (the SDK refuses 4.5 Mbps).
+X_SERIES_BAUDS = (57600, 1000000, 115200, 2000000, 3000000, 4000000, 9600)
+_SCAN_HINT = "find the servos with: rigctl scan --port {port} --all-bauds"
+
+
+def resolve_port(port: str) -> str:
+    """A port as pyserial understands it: ``sim`` is the in-process twin, ``rigsim://``."""
+    return "rigsim://" if port == SIM_PORT else port
+
+
+@dataclass(frozen=True)
+class ServoInfo:
+    """A servo found on the bus."""
+
+    id: int
+    model_number: int
+    firmware: int
+    baud: int
+    profile: Profile | None = field(repr=False, default=None)
+
+    @property
+    def model(self) -> str:
+        return self.profile.model if self.profile else f"unknown model {self.model_number}"
+
+    @property
+    def fast_sync_read(self) -> bool:
+        return bool(self.profile and self.profile.supports_fast_sync_read(self.firmware))
+
+
+@dataclass(frozen=True)
+class JointState:
+    """One Sync Read of the streaming servos.
+
+    Attributes
+    ----------
+    ids : tuple of int
+    position : numpy.ndarray, shape (n,)
+        Present Position, rad (servo frame).
+    velocity : numpy.ndarray or None, shape (n,)
+        Present Velocity, rad/s, when asked for.
+    current : numpy.ndarray or None, shape (n,)
+        Present Current in A (or Present Load as a fraction of maximum on XL430/XC430), when asked for.
+    errors : numpy.ndarray of uint8, shape (n,)
+        Each servo's ERR byte (bit 7: a hardware error is latched).
+    """
+
+    ids: tuple[int, ...]
+    position: np.ndarray
+    velocity: np.ndarray | None
+    current: np.ndarray | None
+    errors: np.ndarray
+
+    @property
+    def alerts(self) -> tuple[int, ...]:
+        """IDs whose reply carried the hardware alert bit."""
+        return tuple(i for i, e in zip(self.ids, self.errors) if e & ALERT_BIT)
+
+
+class Bus:
+    """A Dynamixel Protocol 2.0 bus on one port.
+
+    Parameters
+    ----------
+    port : str
+        A device path (``/dev/ttyUSB0``), a pyserial URL (``rigsim://``, ``socket://``) or ``sim``.
+    baud : int, optional
+        Bits per second, default 1 000 000.
+    latency : float, optional
+        The adapter's latency (s) for packet timeouts; default read from the adapter
+        (:func:`rigctl.transport.sdk_port.adapter_latency`).
+    max_timeouts : int, optional
+        Consecutive timeouts after which :class:`RepeatedTimeoutsError` is raised (default 3).
+    """
+
+    def __init__(self, port: str, baud: int = 1_000_000, *, latency: float | None = None, max_timeouts: int = 3) -> None:
+        self.name = port
+        self.url = resolve_port(port)
+        self.baud = int(baud)
+        self.max_timeouts = int(max_timeouts)
+        self._lock = threading.RLock()
+        self._ph = FixedPacketHandler()
+        self._servos: dict[int, ServoInfo] = {}
+        self._timeouts = 0
+        self._port = URLPortHandler(self.url, latency=latency)
+        self._open()
+
+    # ------------------------------------------------------------------ port
+
+    def _open(self) -> None:
+        try:
+            ok = self._port.openPort() and self._port.setBaudRate(self.baud)
+        except serial.SerialException as exc:
+            raise self._port_error(exc) from None
+        except OSError as exc:
+            raise self._port_error(exc) from None
+        if not ok:
+            raise BusError(f"{self.name}: cannot use {self.baud} bit/s", hint="dynamixel-sdk accepts 9600 … 4 000 000")
+
+    def _port_error(self, exc: BaseException) -> BusError:
+        code = getattr(exc, "errno", None)
+        text = str(exc)
+        if code == errno.ENOENT or "No such file" in text or "could not open port" in text and "No such" in text:
+            return PortNotFoundError(
+                f"{self.name}: no such port", hint="plug the adapter in; list ports with: ls /dev/ttyUSB* /dev/ttyACM*"
+            )
+        if code == errno.EACCES or "Permission denied" in text:
+            return PortPermissionError(
+                f"{self.name}: permission denied",
+                hint="add yourself to the dialout group (sudo usermod -aG dialout $USER) and log in again",
+            )
+        return BusError(f"{self.name}: cannot open the port: {text}", hint="check the device path or URL")
+
+    @property
+    def port_handler(self) -> URLPortHandler:
+        """The SDK PortHandler underneath (for tests and benchmarks)."""
+        return self._port
+
+    @property
+    def serial(self):
+        """The pyserial port (a ``rigsim://`` one has ``clock``, ``sleep`` and ``twin``)."""
+        return self._port.ser
+
+    def close(self) -> None:
+        with self._lock:
+            if self._port.is_open:
+                self._port.closePort()
+
+    def __enter__(self) -> "Bus":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def sleep(self, seconds: float) -> None:
+        """Wait `seconds`: on the virtual clock of a ``rigsim://`` port, else in real time."""
+        if self._port.virtual:
+            self._port.ser.sleep(seconds)
+        elif seconds > 0:
+            threading.Event().wait(seconds)
+
+    def set_baud(self, baud: int) -> None:
+        """Talk at another baud rate (the servos' own rate is their EEPROM's business)."""
+        with self._lock:
+            if not self._port.setBaudRate(int(baud)):
+                raise BusError(f"{self.name}: cannot use {baud} bit/s", hint="dynamixel-sdk accepts 9600 … 4 000 000")
+            self.baud = int(baud)
+
+    # ------------------------------------------------------------------ results
+
+    def _check(self, comm: int, dxl_id: int, what: str) -> None:
+        if comm == COMM_SUCCESS:
+            self._timeouts = 0
+            return
+        if comm == COMM_RX_TIMEOUT:
+            self._timeouts += 1
+            if self._timeouts >= self.max_timeouts:
+                n = self._timeouts
+                self._timeouts = 0
+                raise RepeatedTimeoutsError(
+                    f"{self.name}: {n} timeouts in a row ({what} of servo {dxl_id}): the bus is not answering",
+                    hint="check the cable, the servos' power and the adapter; then " + _SCAN_HINT.format(port=self.name),
+                )
+            raise NoResponseError(
+                f"{self.name}: servo {dxl_id} did not answer ({what}) at {self.baud} bit/s",
+                ids=(dxl_id,), hint="wrong ID or baud rate, or no power; " + _SCAN_HINT.format(port=self.name),
+            )
+        if comm == COMM_RX_CORRUPT:
+            raise CorruptReplyError(
+                f"{self.name}: servo {dxl_id}'s reply was damaged ({what})",
+                hint="noise or a wrong baud rate; check the cable and that every servo runs at the same baud",
+            )
+        raise BusError(f"{self.name}: {what} of servo {dxl_id}: {self._ph.getTxRxResult(comm)}")
+
+    def _status(self, err: int, dxl_id: int, what: str, alert: bool = True) -> None:
+        if err & 0x7F:
+            raise ServoStatusError(
+                f"servo {dxl_id} refused {what}: {status_words(err)}", dxl_id, err & 0x7F,
+                hint="see the register's range in firmware_profiles/ (rigctl info shows the servo's state)",
+            )
+        if alert and err & ALERT_BIT:
+            self._raise_hardware(dxl_id)
+
+    def _raise_hardware(self, dxl_id: int) -> None:
+        bits = self.read_raw(dxl_id, "Hardware Error Status", check_alert=False)
+        words = decode_hardware_error(bits) or ("alert bit without a Hardware Error Status bit",)
+        raise ServoHardwareError(
+            f"servo {dxl_id} reports a hardware error: {', '.join(words)}", dxl_id, bits, words, hint=hardware_hint(bits)
+        )
+
+    # ------------------------------------------------------------------ discovery
+
+    def ping(self, dxl_id: int) -> ServoInfo:
+        """Ping one servo: its model number, firmware and profile."""
+        with self._lock:
+            model, comm, err = self._ph.ping(self._port, dxl_id)
+            self._check(comm, dxl_id, "ping")
+            fw, comm, err2 = self._ph.read1ByteTxRx(self._port, dxl_id, 6)
+            self._check(comm, dxl_id, "read of Firmware Version")
+        profile = profile_for_model_number(model)
+        info = ServoInfo(dxl_id, model, fw, self.baud, profile if profile and profile.covers_firmware(fw) else profile)
+        self._servos[dxl_id] = info
+        return info
+
+    def scan(self, ids: Iterable[int] | None = None, bauds: Sequence[int] | None = None) -> list[ServoInfo]:
+        """Find servos: every ID (broadcast ping) or the given ones, at this baud or at each of `bauds`.
+
+        Returns
+        -------
+        list of ServoInfo
+            In baud, then ID order.  The bus is left at the baud it had.
+        """
+        found: list[ServoInfo] = []
+        original = self.baud
+        try:
+            for baud in bauds or (self.baud,):
+                self.set_baud(baud)
+                if ids is None:
+                    with self._lock:
+                        data, comm = self._ph.broadcastPing(self._port)
+                    pairs = sorted(data.items()) if comm == COMM_SUCCESS else []
+                    for dxl_id, (model, fw) in pairs:
+                        profile = profile_for_model_number(model)
+                        info = ServoInfo(dxl_id, model, fw, baud, profile)
+                        self._servos[dxl_id] = info
+                        found.append(info)
+                else:
+                    for dxl_id in ids:
+                        try:
+                            found.append(self.ping(dxl_id))
+                        except NoResponseError:
+                            self._timeouts = 0
+                        except CorruptReplyError:
+                            pass
+        finally:
+            self.set_baud(original)
+        return found
+
+    def servo(self, dxl_id: int) -> ServoInfo:
+        """What the bus knows about a servo (pinging it the first time)."""
+        info = self._servos.get(dxl_id)
+        return info if info is not None else self.ping(dxl_id)
+
+    def profile(self, dxl_id: int) -> Profile:
+        info = self.servo(dxl_id)
+        if info.profile is None:
+            raise BusError(
+                f"servo {dxl_id} is model {info.model_number}, which rigctl has no profile for",
+                hint="add a file to firmware_profiles/ (see its README)",
+            )
+        return info.profile
+
+    def expect(self, dxl_id: int, model: str) -> ServoInfo:
+        """Check that servo `dxl_id` is the `model` a rig file names."""
+        info = self.servo(dxl_id)
+        want = load_profile(model)
+        if info.model_number != want.model_number:
+            raise ModelMismatchError(
+                f"servo {dxl_id} on {self.name} is a {info.model} (model {info.model_number}), the rig file says {want.model}",
+                hint="fix the rig file's model, or the servo's ID",
+            )
+        return info
+
+    # ------------------------------------------------------------------ registers
+
+    def read_raw(self, dxl_id: int, name: str, *, check_alert: bool = True) -> int:
+        """A register's value as the servo holds it (signed where the register is)."""
+        reg = self.profile(dxl_id).register(name)
+        with self._lock:
+            data, comm, err = self._ph.readTxRx(self._port, dxl_id, reg.address, reg.size)
+            self._check(comm, dxl_id, f"read of {name}")
+        if err & 0x7F or (check_alert and err & ALERT_BIT):
+            self._status(err, dxl_id, f"a read of {name}")
+        value = int.from_bytes(bytes(data), "little")
+        return int(to_signed(value, reg.size)) if reg.signed else value
+
+    def write_raw(self, dxl_id: int, name: str, value: int) -> None:
+        """Write a register's raw value; the servo's refusal raises :class:`ServoStatusError`."""
+        reg = self.profile(dxl_id).register(name)
+        value = int(value)
+        data = list(value.to_bytes(reg.size, "little", signed=value < 0))
+        with self._lock:
+            comm, err = self._ph.writeTxRx(self._port, dxl_id, reg.address, reg.size, data)
+            self._check(comm, dxl_id, f"write of {name}")
+        # A latched hardware error does not stop a write (torque off, reboot preparations);
+        # reads and the streaming primitives surface it.
+        self._status(err, dxl_id, f"{name} = {value}", alert=False)
+
+    def read(self, dxl_id: int, name: str) -> float | int:
+        """A register in SI units (rad, rad/s, A, V, s, °C) or as an integer where it has no unit."""
+        profile = self.profile(dxl_id)
+        return to_si(profile, profile.register(name), self.read_raw(dxl_id, name))
+
+    def write(self, dxl_id: int, name: str, value: float) -> None:
+        """Write a register from SI units (the inverse of :meth:`read`)."""
+        profile = self.profile(dxl_id)
+        self.write_raw(dxl_id, name, from_si(profile, profile.register(name), value))
+
+    # ------------------------------------------------------------------ settings
+
+    def torque(self, dxl_id: int, on: bool) -> None:
+        self.write_raw(dxl_id, "Torque Enable", 1 if on else 0)
+
+    def torque_enabled(self, dxl_id: int) -> bool:
+        return self.read_raw(dxl_id, "Torque Enable") == 1
+
+    def set_operating_mode(self, dxl_id: int, mode: str) -> None:
+        """Operating Mode by name (``position``, ``extended_position``, …); torque must be off."""
+        self.write_raw(dxl_id, "Operating Mode", self.profile(dxl_id).mode_number(mode))
+
+    def operating_mode(self, dxl_id: int) -> str:
+        number = self.read_raw(dxl_id, "Operating Mode")
+        return self.profile(dxl_id).operating_modes.get(number, f"mode {number}")
+
+    def set_profile(self, dxl_id: int, velocity: float | None = None, acceleration: float | None = None) -> None:
+        """Velocity-based profile: Profile Velocity (rad/s, 0 = none: steps) and Acceleration (rad/s², 0 = none)."""
+        if velocity is not None:
+            self.write(dxl_id, "Profile Velocity", velocity)
+        if acceleration is not None:
+            self.write(dxl_id, "Profile Acceleration", acceleration)
+
+    def set_time_profile(self, dxl_id: int, move_time: float, accel_time: float = 0.0) -> None:
+        """Time-based profile (Drive Mode bit 2, EEPROM: torque must be off): each move takes `move_time` s."""
+        mode = self.read_raw(dxl_id, "Drive Mode")
+        if not mode & 0x04:
+            self.write_raw(dxl_id, "Drive Mode", mode | 0x04)
+        unit = self.profile(dxl_id).profile_time_unit
+        self.write_raw(dxl_id, "Profile Velocity", round(move_time / unit))
+        self.write_raw(dxl_id, "Profile Acceleration", round(accel_time / unit))
+
+    def set_return_delay(self, dxl_id: int, seconds: float) -> None:
+        """Return Delay Time (EEPROM: torque off); 0 answers at once (the default is 500 µs)."""
+        self.write(dxl_id, "Return Delay Time", seconds)
+
+    def set_watchdog(self, dxl_id: int, seconds: float) -> None:
+        """Arm the Bus Watchdog (20 ms steps, 0.02–2.54 s) or disarm it with 0.
+
+        A tripped watchdog (the register reads −1) is cleared by writing 0 first.
+        """
+        unit = self.profile(dxl_id).bus_watchdog_unit
+        steps = round(seconds / unit)
+        if seconds and not 1 <= steps <= 127:
+            raise ValueError(f"Bus Watchdog {seconds:g} s is outside 0.02 … 2.54 s")
+        self.write_raw(dxl_id, "Bus Watchdog", steps)
+
+    def watchdog_tripped(self, dxl_id: int) -> bool:
+        return self.read_raw(dxl_id, "Bus Watchdog") == -1
+
+    def reboot(self, dxl_id: int) -> None:
+        """Reboot a servo (clears hardware errors; RAM back to defaults, torque off)."""
+        with self._lock:
+            comm, err = self._ph.reboot(self._port, dxl_id)
+            self._check(comm, dxl_id, "reboot")
+        if err & 0x7F:
+            self._status(err, dxl_id, "reboot")
+
+    def hardware_error(self, dxl_id: int) -> tuple[int, tuple[str, ...]]:
+        """Hardware Error Status and its bits in words."""
+        bits = self.read_raw(dxl_id, "Hardware Error Status", check_alert=False)
+        return bits, decode_hardware_error(bits)
+
+    # ------------------------------------------------------------------ streaming
+
+    def sync_write_positions(self, ids: Sequence[int], positions: np.ndarray) -> None:
+        """One Sync Write of Goal Position for `ids` from `positions` (rad, servo frame, shape (n,))."""
+        positions = np.asarray(positions, dtype=np.float64)
+        if positions.shape != (len(ids),):
+            raise ValueError(f"positions has shape {positions.shape}, expected ({len(ids)},)")
+        if not np.all(np.isfinite(positions)):
+            raise ValueError("goal positions must be finite")
+        with self._lock:
+            gsw = GroupSyncWrite(self._port, self._ph, 116, 4)
+            for dxl_id, angle in zip(ids, positions):
+                profile = self.profile(dxl_id)
+                value = int(profile.rad_to_pulses(angle))
+                gsw.addParam(dxl_id, list(value.to_bytes(4, "little", signed=True)))
+            comm = gsw.txPacket()
+            if comm != COMM_SUCCESS:
+                raise BusError(f"{self.name}: sync write failed: {self._ph.getTxRxResult(comm)}")
+
+    def sync_read_positions(self, ids: Sequence[int], *, velocity: bool = False, current: bool = False) -> JointState:
+        """One Sync Read of Present Position (and Velocity, Current) of `ids`.
+
+        A Fast Sync Read when every servo's model and firmware support it, else a Sync Read.  Every
+        servo's ERR byte is kept (the SDK's group reads drop it); a servo that does not answer
+        raises :class:`NoResponseError` naming it.
+        """
+        ids = tuple(ids)
+        start = 126 if current else 128 if velocity else 132
+        length = 136 - start
+        infos = [self.servo(i) for i in ids]
+        fast = all(info.fast_sync_read for info in infos)
+        with self._lock:
+            segments = self._fast_sync_read(ids, start, length) if fast else self._sync_read(ids, start, length)
+        n = len(ids)
+        pos = np.empty(n)
+        vel = np.empty(n) if (velocity or current) else None
+        cur = np.empty(n) if current else None
+        errs = np.empty(n, dtype=np.uint8)
+        for k, (info, (err, data)) in enumerate(zip(infos, segments)):
+            p = info.profile
+            errs[k] = err
+            pos[k] = (int.from_bytes(data[-4:], "little", signed=True) - p.zero_pulse) * (2 * np.pi / p.resolution)
+            if vel is not None:
+                vel[k] = int.from_bytes(data[-8:-4], "little", signed=True) * p.velocity_unit
+            if cur is not None:
+                raw = int.from_bytes(data[:2], "little", signed=True)
+                cur[k] = raw * (p.current_unit if p.current_unit else p.load_unit)
+        return JointState(ids, pos, vel if velocity else None, cur, errs)
+
+    def _sync_read(self, ids, start, length):
+        comm = self._ph.syncReadTx(self._port, start, length, list(ids), len(ids), False)
+        if comm != COMM_SUCCESS:
+            raise BusError(f"{self.name}: sync read failed: {self._ph.getTxRxResult(comm)}")
+        out = []
+        missing = []
+        for dxl_id in ids:
+            data, comm, err = self._ph.readRx(self._port, dxl_id, length)
+            if comm == COMM_RX_TIMEOUT:
+                missing.append(dxl_id)
+                continue
+            self._check(comm, dxl_id, "sync read")
+            out.append((err, bytes(data)))
+        if missing:
+            self._no_reply(missing, "sync read")
+        return out
+
+    def _fast_sync_read(self, ids, start, length):
+        comm = self._ph.syncReadTx(self._port, start, length, list(ids), len(ids), True)
+        if comm != COMM_SUCCESS:
+            raise BusError(f"{self.name}: fast sync read failed: {self._ph.getTxRxResult(comm)}")
+        rx, comm = self._ph.rxPacket(self._port, True)
+        rx = bytes(rx)
+        # Parse the segments ourselves (the SDK's fastSyncRead raises IndexError on a short reply
+        # and drops the error bytes): ERR ID DATA CRC per servo, each CRC the running one.
+        segments = []
+        i = 8
+        crc = crc16(rx[:8]) if len(rx) >= 8 else 0
+        for dxl_id in ids:
+            seg = rx[i : i + length + 2]
+            tail = rx[i + length + 2 : i + length + 4]
+            if len(seg) < length + 2 or len(tail) < 2:
+                break
+            crc = crc16(seg, crc)
+            if seg[1] != dxl_id or int.from_bytes(tail, "little") != crc:
+                raise CorruptReplyError(
+                    f"{self.name}: fast sync read: servo {dxl_id}'s part of the reply is damaged",
+                    hint="noise or a wrong baud rate; check the cable",
+                )
+            crc = crc16(tail, crc)
+            segments.append((seg[0], seg[2:]))
+            i += length + 4
+        if len(segments) < len(ids):
+            answered = len(segments)
+            missing = list(ids[answered:])
+            if comm == COMM_RX_TIMEOUT or comm == COMM_RX_CORRUPT or comm == COMM_SUCCESS:
+                self._no_reply(missing, "fast sync read", first_only=True)
+        self._timeouts = 0
+        return segments
+
+    def _no_reply(self, missing, what, first_only=False):
+        self._timeouts += 1
+        who = missing[0] if first_only else ", ".join(map(str, missing))
+        note = " (the servos after it could not take their turn)" if first_only and len(missing) > 1 else ""
+        if self._timeouts >= self.max_timeouts:
+            self._timeouts = 0
+            raise RepeatedTimeoutsError(
+                f"{self.name}: repeated timeouts in {what}: servo {who} is not answering{note}",
+                hint="check the cable and the servos' power; " + _SCAN_HINT.format(port=self.name),
+            )
+        raise NoResponseError(
+            f"{self.name}: servo {who} did not answer the {what}{note}",
+            ids=tuple(missing), hint="unplugged or unpowered? " + _SCAN_HINT.format(port=self.name),
+        )
+
+    def bulk_read_raw(self, reads: Sequence[tuple[int, str]]) -> dict[tuple[int, str], int]:
+        """Read one register from each of several servos in one Bulk Read; raw (signed) values."""
+        with self._lock:
+            gbr = GroupBulkRead(self._port, self._ph)
+            regs = {}
+            for dxl_id, name in reads:
+                reg = self.profile(dxl_id).register(name)
+                regs[(dxl_id, name)] = reg
+                gbr.addParam(dxl_id, reg.address, reg.size)
+            comm = gbr.txRxPacket()
+            self._check(comm, reads[0][0] if reads else BROADCAST_ID, "bulk read")
+            out = {}
+            for (dxl_id, name), reg in regs.items():
+                value = gbr.getData(dxl_id, reg.address, reg.size)
+                out[(dxl_id, name)] = int(to_signed(value, reg.size)) if reg.signed else int(value)
+        return out

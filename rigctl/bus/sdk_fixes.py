@@ -1,0 +1,64 @@
+"""Work-arounds for dynamixel-sdk 4.1.0's protocol defects — all of them here, each tested.
+
+The bus uses the official SDK for every transaction; where the SDK gets Protocol 2.0 wrong
+(REFERENCE.md §3) this subclass replaces exactly the faulty method:
+
+- **Transmit stuffing discarded** (``txPacket``): the SDK computes the stuffed packet in
+  ``addStuffing`` and throws the result away, so a payload containing ``FF FF FD`` (Goal Position
+  −131 073 in extended mode is ``FF FF FD FF``) goes out unstuffed and a servo reads a false
+  header in the middle.  :meth:`FixedPacketHandler.txPacket` re-frames the packet with
+  :func:`rigctl.protocol.encode_instruction`.
+- **Lossy receive unstuffing** (``removeStuffing``): the SDK compacts the packet in place while it
+  still reads from it, so two stuffed patterns close together, or a stuffed pattern right after the
+  length field, come out wrong.  :meth:`FixedPacketHandler.removeStuffing` uses
+  :func:`rigctl.protocol.unstuff`.
+
+The other defects are avoided rather than patched, in :mod:`rigctl.bus.bus`: group reads drop each
+servo's error byte and fast sync read raises IndexError on a short reply (the bus does its own
+sync reads with the SDK's ``syncReadTx``/``readRx``/``rxPacket`` and checks every segment), the
+port has no lock (the bus holds one around every transaction), the packet timeout is fixed at the
+FTDI default and reads busy-wait (:class:`rigctl.transport.sdk_port.URLPortHandler`).
+"""
+
+from __future__ import annotations
+
+from dynamixel_sdk import COMM_PORT_BUSY, COMM_SUCCESS, COMM_TX_ERROR, COMM_TX_FAIL
+from dynamixel_sdk.protocol2_packet_handler import TXPACKET_MAX_LEN, Protocol2PacketHandler
+
+from ..protocol import encode_instruction, unstuff
+
+__all__ = ["FixedPacketHandler"]
+
+_INST = 7  # index of the instruction byte in a packet
+
+
+class FixedPacketHandler(Protocol2PacketHandler):
+    """``Protocol2PacketHandler`` with correct byte stuffing in both directions."""
+
+    def txPacket(self, port, txpacket):  # noqa: N802 - the SDK's name
+        # Defect: Protocol2PacketHandler.txPacket discards addStuffing's result.
+        if port.is_using:
+            return COMM_PORT_BUSY
+        port.is_using = True
+        length = txpacket[5] | (txpacket[6] << 8)  # unstuffed: INST + params + CRC
+        body = bytes(txpacket[_INST : _INST + length - 2])
+        packet = encode_instruction(txpacket[4], body[0], body[1:])
+        if len(packet) > TXPACKET_MAX_LEN:
+            port.is_using = False
+            return COMM_TX_ERROR
+        port.clearPort()
+        if port.writePort(packet) != len(packet):
+            port.is_using = False
+            return COMM_TX_FAIL
+        return COMM_SUCCESS
+
+    def removeStuffing(self, packet):  # noqa: N802 - the SDK's name
+        # Defect: Protocol2PacketHandler.removeStuffing reads bytes it has already overwritten.
+        length = packet[5] | (packet[6] << 8)
+        end = _INST + length - 2
+        body = unstuff(bytes(packet[_INST:end]))
+        crc = packet[end : end + 2]
+        new_length = len(body) + 2
+        out = list(packet[:5]) + [new_length & 0xFF, new_length >> 8] + list(body) + list(crc)
+        packet[:] = out
+        return packet

@@ -1,0 +1,257 @@
+"""rigctl.bus against the twin — through rigsim:// (virtual clock) and through the pty of
+`rigctl emulate` — never against mocks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import dynamixel_sdk as sdk
+import numpy as np
+import pytest
+
+from rigctl.bus import (
+    Bus,
+    ModelMismatchError,
+    NoResponseError,
+    PortNotFoundError,
+    PortPermissionError,
+    RepeatedTimeoutsError,
+    ServoHardwareError,
+    ServoStatusError,
+)
+from rigctl.bus.sdk_fixes import FixedPacketHandler
+from rigctl.protocol import encode_status
+from rigctl.sim.twin import Twin
+from rigctl.transport.protocol_rigsim import register_twin
+from rigctl.transport.sdk_port import URLPortHandler
+
+ROOT = Path(__file__).parents[1]
+TICK = 2 * np.pi / 4096
+
+
+@pytest.fixture(scope="module")
+def emulator():
+    proc = subprocess.Popen([sys.executable, "-m", "rigctl", "emulate", "--return-delay", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    path = proc.stdout.readline().strip()
+    yield path
+    proc.terminate()
+    assert proc.wait(timeout=10) == 0
+
+
+@pytest.fixture(params=["rigsim", "pty"])
+def bus(request):
+    if request.param == "pty":
+        b = Bus(request.getfixturevalue("emulator"))
+        yield b
+        for sid in (1, 2):  # leave the shared emulator as we found it
+            b.reboot(sid)
+        b.close()
+    else:
+        with Bus("sim") as b:
+            yield b
+
+
+def test_ping_scan_and_model_check(bus):
+    info = bus.ping(1)
+    assert (info.id, info.model_number, info.model) == (1, 1020, "XM430-W350")
+    assert info.fast_sync_read
+    assert [s.id for s in bus.scan()] == [1, 2]
+    assert [s.id for s in bus.scan(ids=[2, 3])] == [2]
+    assert bus.expect(2, "XM430-W350").id == 2
+    with pytest.raises(ModelMismatchError, match="XL430-W250"):
+        bus.expect(2, "XL430-W250")
+
+
+def test_scan_at_all_bauds_finds_the_servos_and_restores_the_baud():
+    twin = Twin(baud=57600)
+    with Bus(register_twin(twin), baud=1_000_000) as bus:
+        found = bus.scan(bauds=[1_000_000, 57600])
+        assert [(s.id, s.baud) for s in found] == [(1, 57600), (2, 57600)]
+        assert bus.baud == 1_000_000
+        with pytest.raises(NoResponseError, match="did not answer") as err:
+            bus.ping(1)
+        assert "rigctl scan" in err.value.hint
+
+
+def test_registers_by_name_in_si_units(bus):
+    bus.write(1, "Return Delay Time", 100e-6)
+    assert bus.read_raw(1, "Return Delay Time") == 50
+    bus.set_return_delay(1, 0.0)
+    assert bus.read(1, "Present Input Voltage") == pytest.approx(12.0)
+    assert abs(bus.read(1, "Present Position")) < 2 * TICK
+    bus.set_profile(1, velocity=1.0, acceleration=10.0)
+    assert bus.read(1, "Profile Velocity") == pytest.approx(1.0, abs=0.024)
+    assert bus.read_raw(1, "Profile Acceleration") == round(10.0 / 0.37450751490518724)
+    with pytest.raises(ServoStatusError, match="range"):
+        bus.write_raw(1, "Torque Enable", 2)
+
+
+def test_torque_modes_and_eeprom_rules(bus):
+    bus.set_operating_mode(1, "extended_position")
+    assert bus.operating_mode(1) == "extended_position"
+    bus.torque(1, True)
+    assert bus.torque_enabled(1)
+    with pytest.raises(ServoStatusError, match="EEPROM"):
+        bus.set_operating_mode(1, "position")
+    bus.torque(1, False)
+    bus.set_operating_mode(1, "position")
+
+
+def test_streaming_primitives_move_the_head(bus):
+    for sid in (1, 2):
+        bus.torque(sid, True)
+    goal = np.array([0.4, -0.25])
+    bus.sync_write_positions([1, 2], goal)
+    bus.sleep(0.8)
+    state = bus.sync_read_positions([1, 2], velocity=True, current=True)
+    assert state.ids == (1, 2)
+    assert np.allclose(state.position, goal, atol=3 * TICK)
+    assert np.all(np.abs(state.velocity) < 0.1)
+    assert state.current.shape == (2,) and np.all(np.isfinite(state.current))
+    assert list(state.errors) == [0, 0] and state.alerts == ()
+
+
+def test_plain_sync_read_where_fast_sync_read_is_not_supported():
+    twin = Twin(firmware=44)  # XM430 firmware before v45: no Fast Sync Read
+    with Bus(register_twin(twin)) as bus:
+        assert not bus.ping(1).fast_sync_read
+        state = bus.sync_read_positions([2, 1])
+        assert state.ids == (2, 1) and np.allclose(state.position, 0.0, atol=2 * TICK)
+        assert twin.stats.instructions >= 3
+
+
+def test_goal_minus_131073_arrives_intact_where_the_stock_sdk_fails():
+    # -131 073 is FF FF FD FF on the wire: it must be byte-stuffed.
+    twin = Twin()
+    url = register_twin(twin)
+    with Bus(url) as bus:
+        bus.set_operating_mode(1, "extended_position")
+        bus.torque(1, True)
+        bus.write_raw(1, "Goal Position", -131073)
+        assert bus.read_raw(1, "Goal Position") == -131073
+        bus.sync_write_positions([1], np.array([(-131073 - 2048) * TICK]))
+        assert bus.read_raw(1, "Goal Position") == -131073
+        bus.write_raw(1, "Goal Position", 0)
+    stock = URLPortHandler(url)
+    assert stock.openPort() and stock.setBaudRate(1_000_000)
+    ph = sdk.PacketHandler(2.0)  # the SDK as shipped
+    comm, _ = ph.write4ByteTxRx(stock, 1, 116, (-131073) & 0xFFFFFFFF)
+    assert comm == sdk.COMM_RX_TIMEOUT  # unstuffed: the servo sees a false header and drops it
+    value, comm, _ = ph.read4ByteTxRx(stock, 1, 116)
+    assert comm == sdk.COMM_SUCCESS and value == 0
+
+
+def test_receive_unstuffing_is_exact_where_the_stock_sdk_is_lossy():
+    # Found by searching short byte strings: the stuffed FF FF FD FD is followed by FF FD FD, and
+    # the stock in-place compaction then compares bytes it has already moved.
+    params = bytes.fromhex("FF FF FD FF FD FD")
+    packet = list(encode_status(1, 0, params))
+    fixed = FixedPacketHandler().removeStuffing(list(packet))
+    assert bytes(fixed[9:-2]) == params and fixed[5] == len(params) + 4
+    stock = sdk.PacketHandler(2.0).removeStuffing(list(packet))
+    length = stock[5] | (stock[6] << 8)
+    assert bytes(stock[9 : 9 + length - 4]) != params  # the defect this works around
+
+
+def test_a_fast_sync_read_with_a_servo_unplugged_is_a_clean_error():
+    twin = Twin()
+    with Bus(register_twin(twin)) as bus:
+        bus.sync_read_positions([1, 2])
+        twin.unplug(1)
+        with pytest.raises(NoResponseError, match="servo 1") as err:
+            bus.sync_read_positions([1, 2])
+        assert err.value.ids == (1, 2)  # 2 could not take its turn after 1
+        twin.replug(1)
+        twin.unplug(2)
+        with pytest.raises(NoResponseError, match="servo 2"):
+            bus.sync_read_positions([1, 2])
+    # the stock group read on the same situation
+    stock = URLPortHandler(register_twin(twin))
+    stock.openPort()
+    stock.setBaudRate(1_000_000)
+    gsr = sdk.GroupSyncRead(stock, sdk.PacketHandler(2.0), 132, 4)
+    gsr.addParam(1)
+    gsr.addParam(2)
+    assert gsr.fastSyncRead() != sdk.COMM_SUCCESS
+
+
+def test_a_hardware_error_surfaces_decoded():
+    twin = Twin()
+    with Bus(register_twin(twin)) as bus:
+        bus.torque(2, True)
+        twin.inject_hardware_error(2, 0x20)
+        state = bus.sync_read_positions([1, 2])
+        assert state.alerts == (2,)
+        with pytest.raises(ServoHardwareError, match="overload") as err:
+            bus.read(2, "Present Position")
+        assert err.value.bits == 0x20 and err.value.words == ("overload",)
+        assert "reboot" in err.value.hint
+        assert bus.hardware_error(2) == (0x20, ("overload",))
+        bus.reboot(2)
+        assert bus.hardware_error(2) == (0, ())
+
+
+def test_watchdog_arm_trip_and_clear():
+    with Bus("sim") as bus:
+        bus.torque(1, True)
+        bus.set_watchdog(1, 0.1)
+        assert bus.read(1, "Bus Watchdog") == pytest.approx(0.1)
+        bus.sleep(0.3)
+        assert bus.watchdog_tripped(1)
+        with pytest.raises(ServoStatusError, match="Bus Watchdog"):
+            bus.sync_write_positions([1], np.array([0.1])) or bus.write(1, "Goal Position", 0.1)
+        bus.set_watchdog(1, 0)
+        bus.write(1, "Goal Position", 0.1)
+        with pytest.raises(ValueError, match="0.02"):
+            bus.set_watchdog(1, 5.0)
+
+
+def test_time_based_profile_setting():
+    with Bus("sim") as bus:
+        bus.set_time_profile(1, move_time=0.5, accel_time=0.1)
+        assert bus.read_raw(1, "Drive Mode") & 0x04
+        assert (bus.read_raw(1, "Profile Velocity"), bus.read_raw(1, "Profile Acceleration")) == (500, 100)
+
+
+def test_missing_port_and_permission_denied():
+    with pytest.raises(PortNotFoundError, match="/dev/ttyNOPE") as err:
+        Bus("/dev/ttyNOPE")
+    assert "ls /dev/ttyUSB" in err.value.hint
+    with pytest.raises(PortPermissionError, match="permission denied") as err:
+        Bus("/proc/sys/kernel/version")  # refuses read-write even to root
+    assert "dialout" in err.value.hint
+
+
+def test_repeated_timeouts_say_the_bus_is_gone():
+    twin = Twin()
+    with Bus(register_twin(twin)) as bus:
+        bus.ping(1)
+        twin.unplug(1)
+        with pytest.raises(NoResponseError):
+            bus.read(1, "Present Position")
+        with pytest.raises(NoResponseError):
+            bus.read(1, "Present Position")
+        with pytest.raises(RepeatedTimeoutsError, match="3 timeouts in a row"):
+            bus.read(1, "Present Position")
+
+
+def test_two_threads_are_serialised_not_refused(bus):
+    errors = []
+
+    def worker(sid):
+        try:
+            for _ in range(100):
+                assert bus.read_raw(sid, "Model Number") == 1020
+        except Exception as exc:  # noqa: BLE001 - collected and asserted below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=worker, args=(sid,)) for sid in (1, 2)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join(60)
+    assert errors == []
