@@ -98,7 +98,6 @@ def _crc_table() -> tuple[int, ...]:
 
 
 _CRC_TABLE = _crc_table()
-_CRC_TABLE2: list[int] | None = None  # two bytes at a time, built on first use
 
 
 def _crc_table2() -> list[int]:
@@ -107,6 +106,10 @@ def _crc_table2() -> list[int]:
     t = _CRC_TABLE
     hi = [((t[a] << 8) & 0xFFFF, t[a] >> 8) for a in range(256)]
     return [h ^ t[(r ^ lo) & 0xFF] for a, (h, r) in enumerate(hi) for lo in range(256)]
+
+
+# Built at import (about 5 ms), not on first use: a first packet must not stall a real-time loop.
+_CRC_TABLE2 = _crc_table2()
 
 
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
@@ -124,15 +127,12 @@ def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     int
         The CRC, 0..65535; it goes on the wire low byte first.
     """
-    global _CRC_TABLE2
     table = _CRC_TABLE
     n = len(data)
     if n < 16:
         for b in data:
             crc = ((crc << 8) ^ table[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
         return crc
-    if _CRC_TABLE2 is None:
-        _CRC_TABLE2 = _crc_table2()
     t2 = _CRC_TABLE2
     for w in struct.unpack_from(f">{n // 2}H", data):
         crc = t2[crc ^ w]

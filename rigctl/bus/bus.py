@@ -109,6 +109,16 @@ class JointState:
         return tuple(i for i, e in zip(self.ids, self.errors) if e & ALERT_BIT)
 
 
+@dataclass
+class _Stream:
+    """What the streaming primitives need for one set of IDs, computed once."""
+
+    ids: tuple[int, ...]
+    zero: np.ndarray
+    per_rad: np.ndarray
+    writer: GroupSyncWrite
+
+
 class Bus:
     """A Dynamixel Protocol 2.0 bus on one port.
 
@@ -133,6 +143,7 @@ class Bus:
         self._lock = threading.RLock()
         self._ph = FixedPacketHandler()
         self._servos: dict[int, ServoInfo] = {}
+        self._streams: dict[tuple[int, ...], _Stream] = {}
         self._timeouts = 0
         self._port = URLPortHandler(self.url, latency=latency)
         self._open()
@@ -413,18 +424,33 @@ class Bus:
 
     # ------------------------------------------------------------------ streaming
 
+    def _stream(self, ids: tuple[int, ...]) -> "_Stream":
+        stream = self._streams.get(ids)
+        if stream is None:
+            profiles = [self.profile(i) for i in ids]
+            stream = _Stream(
+                ids=ids,
+                zero=np.array([p.zero_pulse for p in profiles], dtype=np.float64),
+                per_rad=np.array([p.resolution / (2 * np.pi) for p in profiles]),
+                writer=GroupSyncWrite(self._port, self._ph, profiles[0].address("Goal Position"), 4),
+            )
+            self._streams[ids] = stream
+        return stream
+
     def sync_write_positions(self, ids: Sequence[int], positions: np.ndarray) -> None:
         """One Sync Write of Goal Position for `ids` from `positions` (rad, servo frame, shape (n,))."""
+        ids = tuple(ids)
         positions = np.asarray(positions, dtype=np.float64)
         if positions.shape != (len(ids),):
             raise ValueError(f"positions has shape {positions.shape}, expected ({len(ids)},)")
         if not np.all(np.isfinite(positions)):
             raise ValueError("goal positions must be finite")
+        stream = self._stream(ids)
+        pulses = np.rint(positions * stream.per_rad + stream.zero).astype(np.int64)
         with self._lock:
-            gsw = GroupSyncWrite(self._port, self._ph, 116, 4)
-            for dxl_id, angle in zip(ids, positions):
-                profile = self.profile(dxl_id)
-                value = int(profile.rad_to_pulses(angle))
+            gsw = stream.writer
+            gsw.clearParam()
+            for dxl_id, value in zip(ids, pulses.tolist()):
                 gsw.addParam(dxl_id, list(value.to_bytes(4, "little", signed=True)))
             comm = gsw.txPacket()
             if comm != COMM_SUCCESS:
@@ -481,8 +507,7 @@ class Bus:
         comm = self._ph.syncReadTx(self._port, start, length, list(ids), len(ids), True)
         if comm != COMM_SUCCESS:
             raise BusError(f"{self.name}: fast sync read failed: {self._ph.getTxRxResult(comm)}")
-        rx, comm = self._ph.rxPacket(self._port, True)
-        rx = bytes(rx)
+        rx, comm = self._read_exactly(8 + len(ids) * (length + 4))
         # Parse the segments ourselves (the SDK's fastSyncRead raises IndexError on a short reply
         # and drops the error bytes): ERR ID DATA CRC per servo, each CRC the running one.
         segments = []
@@ -509,6 +534,28 @@ class Bus:
                 self._no_reply(missing, "fast sync read", first_only=True)
         self._timeouts = 0
         return segments
+
+    def _read_exactly(self, n: int) -> tuple[bytes, int]:
+        """Read one n-byte unstuffed status packet (a Fast Sync Read reply) within the packet timeout.
+
+        One blocking read for the whole packet instead of the SDK's minimum-then-rest loop (two
+        wake-ups per reply).  Returns the bytes from the header on, and COMM_SUCCESS or
+        COMM_RX_TIMEOUT when fewer came.
+        """
+        port = self._port
+        buf = bytearray()
+        try:
+            while True:
+                buf += bytes(port.readPort(n - len(buf)))
+                start = buf.find(b"\xff\xff\xfd\x00")
+                if start > 0:
+                    del buf[:start]
+                if len(buf) >= n and start >= 0:
+                    return bytes(buf[:n]), COMM_SUCCESS
+                if port.isPacketTimeout():
+                    return bytes(buf if start >= 0 else b""), COMM_RX_TIMEOUT
+        finally:
+            port.is_using = False
 
     def _no_reply(self, missing, what, first_only=False):
         self._timeouts += 1

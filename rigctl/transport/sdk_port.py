@@ -8,8 +8,8 @@ handler:
 
 - **Packet timeout.** The SDK waits wire time + 2 × 16 ms + 2 ms for every reply (the FTDI
   default latency timer, whatever the adapter); here the latency is a parameter — by default read
-  from the adapter's sysfs ``latency_timer`` for ``/dev/ttyUSB*``, 0 for pseudo-terminals and
-  ``rigsim://``, 16 ms otherwise.
+  from the adapter's sysfs ``latency_timer`` for ``/dev/ttyUSB*``, 5 ms for pseudo-terminals (the
+  far end is a scheduled process), 0 for ``rigsim://``, 16 ms otherwise.
 - **Busy-waiting.** The SDK polls a non-blocking port in a loop; here a read blocks in the OS
   (pyserial's timeout) until the bytes arrive or the packet times out, so waiting costs no CPU.
 
@@ -36,10 +36,17 @@ POLL_S = 1e-4
 DEFAULT_LATENCY = 0.016
 
 
+#: Latency assumed for pseudo-terminals (s): the far end is a process that the OS schedules.
+PTY_LATENCY = 0.005
+
+
 def adapter_latency(port_name: str) -> float:
-    """The USB adapter's latency timer for `port_name` (s): sysfs for ttyUSB, 0 for ptys and URLs."""
-    if "://" in port_name or port_name.startswith("/dev/pts/"):
+    """The adapter's latency for `port_name` (s): sysfs ``latency_timer`` for ttyUSB,
+    :data:`PTY_LATENCY` for pseudo-terminals, 0 for URLs (``rigsim://`` is in-process)."""
+    if "://" in port_name:
         return 0.0
+    if os.path.realpath(port_name).startswith("/dev/pts/"):
+        return PTY_LATENCY
     real = os.path.realpath(port_name)
     m = re.fullmatch(r"/dev/(ttyUSB\d+)", real)
     if m:

@@ -101,6 +101,10 @@ class PtyServer:
                         else:
                             raise
                     if data:
+                        # The bytes are here at once over a pty; on a wire their last byte would
+                        # arrive a wire time after the first (the timing model's charge).
+                        if twin.timing:
+                            now += len(data) * 10.0 / twin.baud
                         twin.write(data, now, host_baud=self.host_baud())
                 twin.advance(now)
                 if twin.closed:
