@@ -12,11 +12,11 @@ import sys
 from collections.abc import Sequence
 
 from . import __version__
-from .commands import emulate, info, plan, scan
+from .commands import demo, drive, emulate, info, plan, record, replay, scan
 from .errors import RigctlError
 
 #: Subcommand modules, each with ``add_parser(subparsers)`` and ``run(args) -> int``.
-COMMANDS = (plan, emulate, scan, info)
+COMMANDS = (demo, plan, drive, replay, record, info, scan, emulate)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -52,6 +52,15 @@ def test_readme_quick_start_has_the_ci_test_command():
 
 
 @pytest.mark.skipif(installed_rigctl() is None, reason="rigctl is not pip-installed in this environment")
+def test_installed_demo_runs_from_another_directory(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run([installed_rigctl(), "demo"], capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "repeatability" in r.stdout
+    assert (tmp_path / "rigctl-demo" / "demo.png").stat().st_size > 10_000
+
+
+@pytest.mark.skipif(installed_rigctl() is None, reason="rigctl is not pip-installed in this environment")
 def test_installed_twin_finds_its_models_and_answers(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     code = (

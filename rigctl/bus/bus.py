@@ -132,18 +132,25 @@ class Bus:
         The adapter's latency (s) for packet timeouts; default read from the adapter
         (:func:`rigctl.transport.sdk_port.adapter_latency`).
     max_timeouts : int, optional
-        Consecutive timeouts after which :class:`RepeatedTimeoutsError` is raised (default 3).
+        Consecutive failed transactions (timeouts) after which :class:`RepeatedTimeoutsError` is
+        raised (default 3).
+    retries : int, optional
+        Retries of a single-servo read, write or ping whose reply is lost or damaged (default 2;
+        these are idempotent).  Streaming primitives do not retry: the next cycle is the retry.
     """
 
-    def __init__(self, port: str, baud: int = 1_000_000, *, latency: float | None = None, max_timeouts: int = 3) -> None:
+    def __init__(self, port: str, baud: int = 1_000_000, *, latency: float | None = None, max_timeouts: int = 3,
+                 retries: int = 2) -> None:
         self.name = port
         self.url = resolve_port(port)
         self.baud = int(baud)
         self.max_timeouts = int(max_timeouts)
+        self.retries = int(retries)
         self._lock = threading.RLock()
         self._ph = FixedPacketHandler()
         self._servos: dict[int, ServoInfo] = {}
         self._streams: dict[tuple[int, ...], _Stream] = {}
+        self._silent: dict[int, int] = {}
         self._timeouts = 0
         self._port = URLPortHandler(self.url, latency=latency)
         self._open()
@@ -222,7 +229,7 @@ class Bus:
                 self._timeouts = 0
                 raise RepeatedTimeoutsError(
                     f"{self.name}: {n} timeouts in a row ({what} of servo {dxl_id}): the bus is not answering",
-                    hint="check the cable, the servos' power and the adapter; then " + _SCAN_HINT.format(port=self.name),
+                    ids=(dxl_id,), hint="check the cable, the servos' power and the adapter; then " + _SCAN_HINT.format(port=self.name),
                 )
             raise NoResponseError(
                 f"{self.name}: servo {dxl_id} did not answer ({what}) at {self.baud} bit/s",
@@ -251,15 +258,25 @@ class Bus:
             f"servo {dxl_id} reports a hardware error: {', '.join(words)}", dxl_id, bits, words, hint=hardware_hint(bits)
         )
 
+    def _transact(self, call, dxl_id: int, what: str, retries: int | None = None):
+        """Run an SDK call (returning ``(..., comm, err)``), retrying lost or damaged replies."""
+        tries = 1 + (self.retries if retries is None else retries)
+        for attempt in range(tries):
+            with self._lock:
+                result = call()
+            comm = result[-2]
+            if comm not in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT):
+                break
+        self._check(comm, dxl_id, what)
+        return result
+
     # ------------------------------------------------------------------ discovery
 
-    def ping(self, dxl_id: int) -> ServoInfo:
+    def ping(self, dxl_id: int, retries: int | None = None) -> ServoInfo:
         """Ping one servo: its model number, firmware and profile."""
-        with self._lock:
-            model, comm, err = self._ph.ping(self._port, dxl_id)
-            self._check(comm, dxl_id, "ping")
-            fw, comm, err2 = self._ph.read1ByteTxRx(self._port, dxl_id, 6)
-            self._check(comm, dxl_id, "read of Firmware Version")
+        model, comm, err = self._transact(lambda: self._ph.ping(self._port, dxl_id), dxl_id, "ping", retries)
+        fw, comm, err2 = self._transact(lambda: self._ph.read1ByteTxRx(self._port, dxl_id, 6), dxl_id,
+                                        "read of Firmware Version")
         profile = profile_for_model_number(model)
         info = ServoInfo(dxl_id, model, fw, self.baud, profile if profile and profile.covers_firmware(fw) else profile)
         self._servos[dxl_id] = info
@@ -290,7 +307,7 @@ class Bus:
                 else:
                     for dxl_id in ids:
                         try:
-                            found.append(self.ping(dxl_id))
+                            found.append(self.ping(dxl_id, retries=0))
                         except NoResponseError:
                             self._timeouts = 0
                         except CorruptReplyError:
@@ -329,9 +346,8 @@ class Bus:
     def read_raw(self, dxl_id: int, name: str, *, check_alert: bool = True) -> int:
         """A register's value as the servo holds it (signed where the register is)."""
         reg = self.profile(dxl_id).register(name)
-        with self._lock:
-            data, comm, err = self._ph.readTxRx(self._port, dxl_id, reg.address, reg.size)
-            self._check(comm, dxl_id, f"read of {name}")
+        data, comm, err = self._transact(lambda: self._ph.readTxRx(self._port, dxl_id, reg.address, reg.size),
+                                         dxl_id, f"read of {name}")
         if err & 0x7F or (check_alert and err & ALERT_BIT):
             self._status(err, dxl_id, f"a read of {name}")
         value = int.from_bytes(bytes(data), "little")
@@ -342,9 +358,8 @@ class Bus:
         reg = self.profile(dxl_id).register(name)
         value = int(value)
         data = list(value.to_bytes(reg.size, "little", signed=value < 0))
-        with self._lock:
-            comm, err = self._ph.writeTxRx(self._port, dxl_id, reg.address, reg.size, data)
-            self._check(comm, dxl_id, f"write of {name}")
+        comm, err = self._transact(lambda: self._ph.writeTxRx(self._port, dxl_id, reg.address, reg.size, data),
+                                   dxl_id, f"write of {name}")
         # A latched hardware error does not stop a write (torque off, reboot preparations);
         # reads and the streaming primitives surface it.
         self._status(err, dxl_id, f"{name} = {value}", alert=False)
@@ -411,9 +426,7 @@ class Bus:
 
     def reboot(self, dxl_id: int) -> None:
         """Reboot a servo (clears hardware errors; RAM back to defaults, torque off)."""
-        with self._lock:
-            comm, err = self._ph.reboot(self._port, dxl_id)
-            self._check(comm, dxl_id, "reboot")
+        comm, err = self._transact(lambda: self._ph.reboot(self._port, dxl_id), dxl_id, "reboot")
         if err & 0x7F:
             self._status(err, dxl_id, "reboot")
 
@@ -499,8 +512,9 @@ class Bus:
                 continue
             self._check(comm, dxl_id, "sync read")
             out.append((err, bytes(data)))
+        self._note_replies(ids, missing)
         if missing:
-            self._no_reply(missing, "sync read")
+            self._no_reply(ids, missing, "sync read")
         return out
 
     def _fast_sync_read(self, ids, start, length):
@@ -527,12 +541,10 @@ class Bus:
             crc = crc16(tail, crc)
             segments.append((seg[0], seg[2:]))
             i += length + 4
-        if len(segments) < len(ids):
-            answered = len(segments)
-            missing = list(ids[answered:])
-            if comm == COMM_RX_TIMEOUT or comm == COMM_RX_CORRUPT or comm == COMM_SUCCESS:
-                self._no_reply(missing, "fast sync read", first_only=True)
-        self._timeouts = 0
+        missing = list(ids[len(segments):])
+        self._note_replies(ids, missing)
+        if missing:
+            self._no_reply(ids, missing, "fast sync read", chain=True)
         return segments
 
     def _read_exactly(self, n: int) -> tuple[bytes, int]:
@@ -557,20 +569,36 @@ class Bus:
         finally:
             port.is_using = False
 
-    def _no_reply(self, missing, what, first_only=False):
-        self._timeouts += 1
-        who = missing[0] if first_only else ", ".join(map(str, missing))
-        note = " (the servos after it could not take their turn)" if first_only and len(missing) > 1 else ""
-        if self._timeouts >= self.max_timeouts:
+    def silent_streaks(self) -> dict[int, int]:
+        """Per servo, how many sync reads in a row it has not answered (0: it answered the last)."""
+        return dict(self._silent)
+
+    def _note_replies(self, ids, missing) -> None:
+        """Count, per servo, the sync reads in a row it has not answered."""
+        for dxl_id in ids:
+            self._silent[dxl_id] = self._silent.get(dxl_id, 0) + 1 if dxl_id in missing else 0
+        if not missing:
             self._timeouts = 0
+
+    def _no_reply(self, ids, missing, what, chain=False):
+        """Raise for servos that did not answer a sync read: which, and since how long."""
+        if chain and len(missing) == len(ids):
+            who = f"no servo answered the {what} (servo {missing[0]} is first in the chain)"
+        elif chain:
+            after = f"; {', '.join(map(str, missing[1:]))} after it could not take a turn" if len(missing) > 1 else ""
+            who = f"servo {missing[0]} did not answer the {what}{after}"
+        else:
+            who = f"servo {', '.join(map(str, missing))} did not answer the {what}"
+        streak = max(self._silent.get(i, 0) for i in missing)
+        if streak >= self.max_timeouts and streak % self.max_timeouts == 0:
+            # The servo silent longest is the one that is gone (a lost packet silences them all once).
+            worst = [i for i in ids if self._silent.get(i, 0) == streak]
             raise RepeatedTimeoutsError(
-                f"{self.name}: repeated timeouts in {what}: servo {who} is not answering{note}",
-                hint="check the cable and the servos' power; " + _SCAN_HINT.format(port=self.name),
+                f"{self.name}: servo {', '.join(map(str, worst))} has not answered {streak} {what}s in a row",
+                ids=tuple(worst), hint="unplugged or unpowered? check its cable; then " + _SCAN_HINT.format(port=self.name),
             )
-        raise NoResponseError(
-            f"{self.name}: servo {who} did not answer the {what}{note}",
-            ids=tuple(missing), hint="unplugged or unpowered? " + _SCAN_HINT.format(port=self.name),
-        )
+        raise NoResponseError(f"{self.name}: {who}", ids=tuple(missing),
+                              hint="unplugged or unpowered? " + _SCAN_HINT.format(port=self.name))
 
     def bulk_read_raw(self, reads: Sequence[tuple[int, str]]) -> dict[tuple[int, str], int]:
         """Read one register from each of several servos in one Bulk Read; raw (signed) values."""

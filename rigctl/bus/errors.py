@@ -86,5 +86,5 @@ class ServoStatusError(BusError):
         self.error = error
 
 
-class RepeatedTimeoutsError(BusError):
-    """Several transactions in a row timed out: the bus is gone (cable, power, adapter)."""
+class RepeatedTimeoutsError(NoResponseError):
+    """Several transactions in a row timed out: the servo, or the whole bus, is gone (cable, power, adapter)."""

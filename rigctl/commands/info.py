@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 
 from ..bus import Bus
 from ..bus.hardware import decode_hardware_error
@@ -39,8 +40,8 @@ _SHOW = (
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("info", help="decode each servo's registers (--port), or summarise a move file")
-    p.add_argument("file", nargs="?", metavar="FILE", help="a move file (.toml) to summarise instead of a bus")
+    p = sub.add_parser("info", help="summarise a recording or a move file, or decode each servo's registers (--port)")
+    p.add_argument("file", nargs="?", metavar="FILE", help="a recording or a move file to summarise instead of a bus")
     add_port_arguments(p)
     p.add_argument("--ids", metavar="ID,ID", help="only these servos (default: every servo that answers)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -82,6 +83,8 @@ def _fmt(kind: str, si, raw: int, bus: Bus, dxl_id: int) -> str:
 
 def run(args: argparse.Namespace) -> int:
     if args.file:
+        if not os.path.isfile(args.file):
+            raise RigctlError(f"{args.file}: no such file", hint="rigctl info FILE takes a recording or a move file")
         return _file_info(args)
     with Bus(args.port, args.baud) as bus:
         ids = [int(x) for x in args.ids.split(",")] if args.ids else [s.id for s in bus.scan()]
@@ -113,6 +116,10 @@ def run(args: argparse.Namespace) -> int:
 def _file_info(args: argparse.Namespace) -> int:
     from ..path import load_move
 
+    with open(args.file, "rb") as f:
+        head = f.read(64)
+    if head.lstrip().startswith(b"{"):
+        return _recording_info(args)
     move = load_move(args.file)
     summary = {
         "kind": "move", "name": move.name, "keyframes": len(move.keyframes), "duration_s": move.duration,
@@ -123,4 +130,45 @@ def _file_info(args: argparse.Namespace) -> int:
     else:
         print(f"move      {move.name}")
         print(f"keyframes {len(move.keyframes)}, {move.duration:.3f} s, {move.interpolation}, easing {move.easing}")
+    return 0
+
+
+def _recording_info(args: argparse.Namespace) -> int:
+    import warnings
+
+    import numpy as np
+
+    from ..jobs import pointing_error
+    from ..record import load_recording
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rec = load_recording(args.file)
+    meas = rec.measured
+    lost = int(np.sum(~np.all(np.isfinite(meas), axis=1)))
+    summary = {
+        "kind": "recording", "format": rec.header["format"], "version": rec.header["version"],
+        "source": rec.source, "rig": rec.header["rig"]["name"], "rate_hz": rec.rate, "samples": rec.samples,
+        "duration_s": rec.duration, "start_time": rec.header.get("start_time"), "lost_samples": lost,
+        "torn_last_line": rec.torn,
+    }
+    if rec.source.get("kind") != "teach" and rec.samples:
+        err = np.degrees(pointing_error(rec.commanded, meas))
+        ok = np.isfinite(err)
+        summary["max_pointing_error_deg"] = float(err[ok].max()) if ok.any() else None
+        summary["rms_pointing_error_deg"] = float(np.sqrt(np.mean(err[ok] ** 2))) if ok.any() else None
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    src = rec.source
+    what = src.get("kind", "?") + (f" of {src['name']!r}" if src.get("name") else "") + (f" of {src['of']}" if src.get("of") else "")
+    print(f"recording {args.file} ({rec.header['format']} v{rec.header['version']}, {what})")
+    print(f"rig       {summary['rig']}")
+    print(f"samples   {rec.samples} at {rec.rate:g} Hz, {rec.duration:.3f} s, started {summary['start_time']}")
+    if lost:
+        print(f"lost      {lost} samples without a measurement")
+    if "max_pointing_error_deg" in summary and summary["max_pointing_error_deg"] is not None:
+        print(f"tracking  pointing error max {summary['max_pointing_error_deg']:.2f}°, RMS {summary['rms_pointing_error_deg']:.2f}°")
+    for w in caught:
+        print(f"warning   {w.message}")
     return 0
