@@ -18,6 +18,8 @@ Everything is vectorised over leading dimensions.
 
 from __future__ import annotations
 
+import os
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -138,6 +140,21 @@ def inverse_look(look: ArrayLike) -> IKSolution:
     return IKSolution(wrap_angle(pan), tilt, np.zeros_like(tilt), np.pi / 2 - np.abs(tilt))
 
 
+#: Batches at least this large are split across threads (numpy's ufuncs release the GIL, and
+#: the IK is bound by three atan2 per sample); the result is bit-for-bit the same.
+PARALLEL_MIN = 1 << 18
+_POOL = None
+
+
+def _pool():
+    global _POOL
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=min(os.cpu_count() or 1, 8), thread_name_prefix="rigctl-ik")
+    return _POOL
+
+
 def inverse(q: ArrayLike) -> IKSolution:
     """Joint angles (both branches) and roll residual for camera orientations.
 
@@ -155,6 +172,19 @@ def inverse(q: ArrayLike) -> IKSolution:
     IKSolution
     """
     q = quat.as_quat(q)
+    workers = min(os.cpu_count() or 1, 8)
+    n = q.size // 4
+    if workers > 1 and n >= PARALLEL_MIN:
+        flat = q.reshape(-1, 4)
+        bounds = np.linspace(0, n, workers + 1).astype(int)
+        parts = list(_pool().map(_inverse, [flat[a:b] for a, b in zip(bounds[:-1], bounds[1:])]))
+        shape = q.shape[:-1]
+        return IKSolution(*(np.concatenate([getattr(p, f) for p in parts]).reshape(shape)
+                            for f in ("pan", "tilt", "roll", "keyhole")))
+    return _inverse(q)
+
+
+def _inverse(q: Array) -> IKSolution:
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     # Look direction (first column of R) and the third row of R, written out; the
     # common factor 2 is dropped where only ratios matter (atan2).

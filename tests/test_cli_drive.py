@@ -112,3 +112,30 @@ def test_sigkill_mid_drive_leaves_a_readable_recording_and_the_watchdog_stops_th
     finally:
         emu.terminate()
         emu.wait(10)
+
+
+def test_ctrl_c_mid_drive_holds_with_torque_on_and_closes_the_recording(tmp_path):
+    emu = subprocess.Popen([sys.executable, "-m", "rigctl", "emulate"], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        path = emu.stdout.readline().strip()
+        rec = tmp_path / "interrupted.rec"
+        drv = subprocess.Popen([sys.executable, "-m", "rigctl", "drive", MOVES / "pan_sweep.toml", "--port", path,
+                                "--record", rec], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (rec.exists() and rec.stat().st_size > 20_000):
+            time.sleep(0.05)
+        drv.send_signal(signal.SIGINT)
+        out, err = drv.communicate(timeout=20)
+        assert drv.returncode == 130, err
+        assert "interrupted" in err and "Traceback" not in err
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert load_recording(rec).samples > 50  # closed cleanly: no torn line
+        with Bus(path) as bus:
+            for sid in (1, 2):
+                assert bus.torque_enabled(sid)
+                assert bus.read_raw(sid, "Bus Watchdog") == 0  # the hold disarmed it
+    finally:
+        emu.terminate()
+        emu.wait(10)

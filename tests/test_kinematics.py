@@ -76,3 +76,17 @@ def test_vectorised_shapes():
     q = quat.normalize(np.random.default_rng(0).normal(size=(3, 5, 4)))
     ik = kin.inverse(q)
     assert ik.pan.shape == ik.tilt.shape == ik.roll.shape == ik.keyhole.shape == (3, 5)
+
+
+def test_large_batches_split_across_threads_give_the_same_bits():
+    import numpy as np
+
+    from rigctl import kinematics, quat
+
+    rng = np.random.default_rng(5)
+    q = quat.normalize(rng.normal(size=(kinematics.PARALLEL_MIN + 1001, 4)))
+    q[7] = quat.from_axis_angle([0.0, 1.0, 0.0], -np.pi / 2)  # one in the keyhole
+    whole = kinematics.inverse(q.reshape(-1, 1, 4))
+    serial = kinematics._inverse(q)
+    for f in ("pan", "tilt", "roll", "keyhole"):
+        assert np.array_equal(getattr(whole, f).reshape(-1), getattr(serial, f))

@@ -1,0 +1,124 @@
+"""Streaming: deadlines on the virtual clock, jitter in real time, tracking error by rate and profile.
+
+1. 60 s of 200 Hz streaming on the twin's virtual clock (rigsim://): missed deadlines (target 0)
+   and wall time.
+2. Real time over the pty of ``rigctl emulate`` (its own process): lateness of each cycle's start
+   against its deadline, p50 and p99, at 100 and 200 Hz, for 10 s each.
+3. Tracking error (pointing error, commanded vs measured look direction) of the demo move at 50,
+   100 and 200 Hz, with the two servo set-ups rigctl considered: Profile Velocity 0 (steps, the
+   default) and a time-based profile of one period (the servo interpolates each step).
+4. ``rigctl demo`` from start to finish, as installed (target ≤ 15 s here).
+
+Run: python benchmarks/bench_stream.py
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _timing import table  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from rigctl.bus import Bus  # noqa: E402
+from rigctl.jobs import drive, pointing_error  # noqa: E402
+from rigctl.path import Move, parse_move  # noqa: E402
+from rigctl.rig import default_rig  # noqa: E402
+from rigctl.stream import StreamConfig, Streamer, WallClock  # noqa: E402
+
+ROOT = Path(__file__).parents[1]
+
+
+def demo_move() -> Move:
+    source = resources.files("rigctl") / "moves" / "demo.toml"
+    return parse_move(tomllib.loads(source.read_text()), "demo")
+
+
+def sixty_seconds_virtual() -> list[str]:
+    rig = default_rig()
+    rate = 200.0
+    t = np.arange(int(60 * rate)) / rate
+    pan = 0.8 * np.sin(2 * np.pi * t / 10)
+    tilt = 0.5 + 0.3 * np.sin(2 * np.pi * t / 7)
+    with Bus("sim") as bus:
+        s = Streamer(bus, rig, StreamConfig(rate=rate))
+        s.setup()
+        s.approach(np.array([pan[0], tilt[0]]))
+        start = time.perf_counter()
+        rep = s.play(t, pan, tilt)
+        wall = time.perf_counter() - start
+        s.hold()
+    return ["60 s at 200 Hz, virtual clock", f"{rep.samples}", f"{rep.missed_deadlines}", f"{wall:.1f} s",
+            f"{60 / wall:.1f}×"]
+
+
+def real_time(rate: float, seconds: float = 10.0) -> list[str]:
+    proc = subprocess.Popen([sys.executable, "-m", "rigctl", "emulate", "--return-delay", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=ROOT)
+    try:
+        path = proc.stdout.readline().strip()
+        rig = default_rig()
+        t = np.arange(int(seconds * rate)) / rate
+        pan = 0.5 * np.sin(2 * np.pi * t / 5)
+        tilt = 0.4 + 0.2 * np.sin(2 * np.pi * t / 3)
+        with Bus(path) as bus:
+            s = Streamer(bus, rig, StreamConfig(rate=rate), clock=WallClock())
+            s.setup()
+            s.approach(np.array([pan[0], tilt[0]]))
+            rep = s.play(t, pan, tilt)
+            s.hold()
+        p50, p99 = rep.jitter()
+        return [f"pty, real time, {rate:g} Hz, {seconds:g} s", f"{rep.samples}", f"{rep.missed_deadlines}",
+                f"p50 {p50 * 1e3:.2f} ms", f"p99 {p99 * 1e3:.2f} ms", f"lost {rep.lost_replies}"]
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def tracking() -> list[list[str]]:
+    rig = default_rig()
+    move = demo_move()
+    rows = []
+    for rate in (50.0, 100.0, 200.0):
+        row = [f"{rate:g} Hz"]
+        for profile in ("step", "time"):
+            with Bus("sim") as bus:
+                d = drive(move, rig, bus=bus, config=StreamConfig(rate=rate, profile=profile))
+            err = np.degrees(pointing_error(d.report.commanded, d.report.measured))
+            row += [f"{np.nanmax(err):.2f}", f"{math.sqrt(np.nanmean(err ** 2)):.2f}"]
+        rows.append(row)
+    return rows
+
+
+def demo_installed() -> str:
+    exe = shutil.which("rigctl") or str(Path(sys.executable).parent / "rigctl")
+    if not Path(exe).exists():
+        return "rigctl is not installed here (pip install .): skipped"
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        r = subprocess.run([exe, "demo", "--out", tmp], capture_output=True, text=True)
+        wall = time.perf_counter() - start
+    return f"rigctl demo: {wall:.1f} s from start to finish (target ≤ 15 s), exit {r.returncode}"
+
+
+def main() -> None:
+    print("1. Deadlines on the virtual clock\n")
+    print(table(["run", "cycles", "missed deadlines", "wall", "simulated ÷ wall"], [sixty_seconds_virtual()]))
+    print("\n2. Real time over the pty (lateness of each cycle's start)\n")
+    print(table(["run", "cycles", "missed", "lateness p50", "lateness p99", "replies"], [real_time(100.0), real_time(200.0)]))
+    print("\n3. Tracking error of the demo move (pointing error, degrees)\n")
+    print(table(["rate", "step: max", "step: RMS", "time-based: max", "time-based: RMS"], tracking()))
+    print("\n4. " + demo_installed())
+
+
+if __name__ == "__main__":
+    main()
