@@ -12,11 +12,11 @@ import sys
 from collections.abc import Sequence
 
 from . import __version__
-from .commands import demo, drive, emulate, info, plan, record, replay, scan
+from .commands import bench, demo, drive, emulate, gimbal_lock, info, plan, plot, record, render, replay, scan
 from .errors import RigctlError
 
 #: Subcommand modules, each with ``add_parser(subparsers)`` and ``run(args) -> int``.
-COMMANDS = (demo, plan, drive, replay, record, info, scan, emulate)
+COMMANDS = (demo, plan, drive, replay, record, info, plot, render, gimbal_lock, bench, scan, emulate)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rigctl.bus import Bus
+from rigctl.errors import InfeasibleMoveError
 from rigctl.jobs import drive, replay, teach
 from rigctl.path import Move, load_move
 from rigctl.record import RecordingError, RecordingWriter, TornRecordingWarning, load_recording
@@ -178,8 +179,15 @@ def test_commands_never_leave_the_joint_limits(keys, tilt_min, tilt_max):
     pan = np.radians([k[0] for k in keys])
     tilt = np.radians(np.clip([k[1] for k in keys], tilt_min + 1, tilt_max - 1))
     move = Move.from_pan_tilt(times, pan, tilt, interpolation="smooth")
-    with Bus("sim") as bus:
-        d = drive(move, rig, bus=bus, rate=50)
+    twin = Twin()
+    with Bus(register_twin(twin)) as bus:
+        try:
+            d = drive(move, rig, bus=bus, rate=50)
+        except InfeasibleMoveError:
+            # The plan leaves the limits (a smooth path can bulge past a keyframe near a limit):
+            # refused before anything was sent — the servos were never even enabled.
+            assert all(s.table.get("Torque Enable") == 0 for s in twin.servos)
+            return
     cmd = d.report.commanded
     assert np.all(rig.pan.within(cmd[:, 0], tol=1e-9)) and np.all(rig.tilt.within(cmd[:, 1], tol=1e-9))
     meas = d.report.measured
