@@ -170,7 +170,16 @@ def test_cli_gimbal_lock_json(tmp_path):
     assert {"singular_values", "keyhole", "euler_vs_slerp", "files"} <= set(s)
     for name in gl.FIGURES:
         check_png(tmp_path / name)
-    text = rigctl("gimbal-lock", "--out", tmp_path / "text")
+    video = tmp_path / "euler_vs_slerp.mp4"
+    if s.get("video_skipped"):
+        assert "OpenGL" in s["video_skipped"] or "GL" in s["video_skipped"]  # the reason, not silence
+    else:
+        import imageio_ffmpeg
+
+        reader = imageio_ffmpeg.read_frames(str(video))
+        meta = next(reader)
+        assert meta["size"] == (480, 180) and sum(1 for _ in reader) == 51  # 2 s at 25 fps, both ends
+    text = rigctl("gimbal-lock", "--out", tmp_path / "text", "--no-video")
     assert text.returncode == 0, text.stderr
     assert "σ3" in text.stdout and "euler" in text.stdout and "slerp" in text.stdout
     blocker = tmp_path / "a_file"

@@ -1,6 +1,8 @@
 """``rigctl gimbal-lock [--out DIR] [--json]``: the gimbal-lock demonstration, numbers and figures.
 
-Writes three PNG figures into DIR (default ``./rigctl-gimbal-lock/``) and prints
+Writes three PNG figures and a rendered video (Euler angles vs SLERP over the top, the rig
+side by side; skipped with the reason when no offscreen GL works) into DIR (default
+``./rigctl-gimbal-lock/``) and prints
 the singular values of the three-ring gimbal's Jacobian, the pan-tilt keyhole's
 numbers and Euler vs SLERP over the zenith — or one JSON object with ``--json``.
 Exit status 0, or 2 when DIR cannot be created or written.
@@ -19,6 +21,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
                    help=f"folder for the figures, created if missing (default: ./{DEFAULT_OUT}/)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--no-video", action="store_true", help="skip the rendered Euler-vs-SLERP video")
     p.set_defaults(run=run)
 
 
@@ -43,12 +46,59 @@ def print_summary(s: dict) -> None:
               f"sky path {w['sky_travel_deg']:5.1f}°  duration {w['duration_s']:.3f} s")
     print(f"  the two look directions are up to {e['max_separation_deg']:.1f}° apart")
     print("files       " + "\n            ".join(s["files"]))
+    if s.get("video_skipped"):
+        print(f"video       skipped: {s['video_skipped']}")
+
+
+def render_video(out_dir: str, size: tuple[int, int] = (480, 180), fps: float = 25.0) -> str:
+    """The over-the-top move planned with Euler angles (left) and with SLERP (right), rendered.
+
+    The rig seen from outside for each; both plans take the same time, frame for frame.
+    """
+    import os
+
+    import numpy as np
+
+    from ..gimbal_lock import euler_vs_slerp
+    from ..render import Renderer, write_video
+
+    ev = euler_vs_slerp()
+    w, h = size
+    renderer = Renderer(w // 2, h, view="rig")
+    try:
+        t_end = max(ev.euler.t[-1], ev.slerp.t[-1])
+        times = np.arange(0.0, t_end + 1e-9, 1.0 / fps)
+
+        def poses(traj):
+            return np.column_stack([np.interp(times, traj.t, traj.pan), np.interp(times, traj.t, traj.tilt)])
+
+        left, right = poses(ev.euler), poses(ev.slerp)
+        frames = (np.concatenate([renderer.frame(*a), renderer.frame(*b)], axis=1) for a, b in zip(left, right))
+        path = os.path.join(out_dir, "euler_vs_slerp.mp4")
+        return write_video(path, frames, (2 * (w // 2), h), fps)
+    finally:
+        renderer.close()
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..render import RenderUnavailable, choose_gl
+
+    unavailable = None
+    if not args.no_video:
+        try:
+            choose_gl()  # before MuJoCo is imported (the Jacobian below imports it)
+        except RenderUnavailable as exc:
+            unavailable = exc
     from ..gimbal_lock import run as demonstrate
 
     summary = demonstrate(args.out)
+    if not args.no_video:
+        try:
+            if unavailable:
+                raise unavailable
+            summary["files"].append(render_video(args.out))
+        except RenderUnavailable as exc:
+            summary["video_skipped"] = f"{exc.message} ({exc.hint})"
     if args.json:
         print(json.dumps(summary))
     else:
