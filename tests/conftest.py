@@ -2,6 +2,10 @@
 
 import os
 import sys
+
+# MuJoCo picks its GL backend when first imported: headless EGL for the in-process renders
+# (rigctl render itself probes EGL, then OSMesa, in its own process).
+os.environ.setdefault("MUJOCO_GL", "egl")
 from pathlib import Path
 
 from hypothesis import HealthCheck, settings

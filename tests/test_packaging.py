@@ -67,6 +67,8 @@ def test_installed_twin_finds_its_models_and_answers(tmp_path):
         "import dynamixel_sdk as sdk, rigctl\n"
         "from rigctl.transport.sdk_port import URLPortHandler\n"
         "p = URLPortHandler('rigsim://'); p.openPort(); p.setBaudRate(1000000)\n"
+        "from importlib import resources\n"
+        "assert (resources.files('rigctl') / 'web' / 'trackball.html').is_file()\n"
         "print(rigctl.__file__, sdk.PacketHandler(2.0).ping(p, 1)[0])\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
