@@ -15,7 +15,6 @@ Run: python benchmarks/bench_stream.py
 from __future__ import annotations
 
 import math
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -100,7 +99,7 @@ def tracking() -> list[list[str]]:
 
 
 def demo_installed() -> str:
-    exe = shutil.which("rigctl") or str(Path(sys.executable).parent / "rigctl")
+    exe = str(Path(sys.executable).parent / "rigctl")  # not PATH: Hamlib also ships a "rigctl"
     if not Path(exe).exists():
         return "rigctl is not installed here (pip install .): skipped"
     with tempfile.TemporaryDirectory() as tmp:

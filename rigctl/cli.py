@@ -12,11 +12,11 @@ import sys
 from collections.abc import Sequence
 
 from . import __version__
-from .commands import bench, demo, drive, emulate, gimbal_lock, info, plan, plot, record, render, replay, scan, trackball
+from .commands import bench, demo, drive, emulate, gimbal_lock, info, plan, plot, record, render, replay, scan, serve, trackball
 from .errors import RigctlError
 
 #: Subcommand modules, each with ``add_parser(subparsers)`` and ``run(args) -> int``.
-COMMANDS = (demo, plan, drive, replay, record, info, plot, render, gimbal_lock, bench, trackball, scan, emulate)
+COMMANDS = (demo, plan, drive, replay, record, info, plot, render, gimbal_lock, bench, trackball, serve, scan, emulate)
 
 
 class _Parser(argparse.ArgumentParser):

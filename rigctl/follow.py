@@ -57,7 +57,14 @@ class Follower:
         self._in.target_position = list(start)
         self._in.target_velocity = [0.0, 0.0]
         self._in.target_acceleration = [0.0, 0.0]
-        joints = rig.joints
+        self.default_speed = float(speed)
+        self.set_speed(speed)
+
+    def set_speed(self, speed: float) -> None:
+        """Use this fraction (0 < speed ≤ 1) of the rig's velocity and acceleration limits from now on."""
+        if not 0 < speed <= 1:
+            raise ValueError(f"speed {speed}: a fraction of the limits, 0 < speed ≤ 1")
+        joints = self.rig.joints
         self._in.max_velocity = [speed * j.max_velocity for j in joints]
         self._in.max_acceleration = [speed * j.max_acceleration for j in joints]
         self._in.max_jerk = [JERK_PER_ACCELERATION * speed * j.max_acceleration for j in joints]

@@ -32,12 +32,11 @@ from importlib import resources
 import numpy as np
 
 from . import kinematics
-from .bus import Bus, BusError
+from .bus import Bus
 from .errors import RigctlError
-from .follow import Follower
 from .frames import pan_tilt_to_quat
+from .live import LiveHead
 from .rig import Rig
-from .stream import StreamConfig, Streamer
 from .trackball import MODES, Drag
 
 __all__ = ["TrackballServer", "DISCONNECT_AFTER", "parse_listen"]
@@ -95,19 +94,14 @@ class TrackballServer:
             raise RigctlError(f"--mode {mode!r}: expected one of {', '.join(MODES)}", hint="--mode shoemake")
         self.bus, self.rig, self.rate, self.mode = bus, rig, float(rate), mode
         self.moves_dir = moves_dir
-        self.streamer = Streamer(bus, rig, StreamConfig(rate=rate))
-        self.streamer.setup()
-        self._lock = threading.Lock()
-        here = self.streamer.measure()
-        self.follower = Follower(rig, rate, here)
-        self.measured = here
+        self.head = LiveHead(bus, rig, rate, quiet_after=DISCONNECT_AFTER)
+        self.follower = self.head.follower
+        self._lock = self.head.lock
+        here = self.head.pose()
         self.orientation = pan_tilt_to_quat(*here)
         self.roll_residual = 0.0
         self.keyframes: list[tuple[float, float]] = []
         self._drag: Drag | None = None
-        self._last_seen = time.monotonic()
-        self._stop = threading.Event()
-        self._error: str | None = None
         self._renderer = None
         self._render_thread = None
         self._view = view
@@ -123,6 +117,19 @@ class TrackballServer:
                               hint="choose another port with --listen 127.0.0.1:PORT") from None
         self._httpd.daemon_threads = True
         self._threads: list[threading.Thread] = []
+
+    @property
+    def measured(self) -> np.ndarray:
+        """The head's measured (pan, tilt), rad."""
+        return self.head.measured
+
+    @property
+    def _last_seen(self) -> float:
+        return self.head._last_seen
+
+    @_last_seen.setter
+    def _last_seen(self, t: float) -> None:
+        self.head._last_seen = t
 
     @property
     def address(self) -> tuple[str, int]:
@@ -144,7 +151,7 @@ class TrackballServer:
                 "target_tilt_deg": math.degrees(self.follower.target[1]),
                 "roll_residual_deg": math.degrees(self.roll_residual),
                 "keyframes": len(self.keyframes), "dragging": self._drag is not None,
-                "view": self._view, "error": self._error,
+                "view": self._view, "error": self.head.error,
             }
 
     def drag(self, kind: str, x: float, y: float) -> dict:
@@ -234,49 +241,6 @@ class TrackballServer:
         mpimg.imsave(buf, self._renderer.frame(pan, tilt), format="png")
         return buf.getvalue()
 
-    # ------------------------------------------------------------------ control
-
-    def _control(self) -> None:
-        dt = 1.0 / self.rate
-        virtual = self.bus.port_handler.virtual
-        next_t = time.monotonic()
-        stopped = False
-        try:
-            while not self._stop.is_set():
-                next_t += dt
-                if time.monotonic() - self._last_seen > DISCONNECT_AFTER:
-                    if not stopped:
-                        with self._lock:
-                            self.follower.stop()
-                            self._drag = None
-                        stopped = True
-                else:
-                    stopped = False
-                with self._lock:
-                    goal = self.follower.step()
-                self.streamer.check_limits(*goal)
-                self.bus.sync_write_positions(self.streamer.ids, self.streamer._to_servo(goal))
-                try:
-                    state = self.bus.sync_read_positions(self.streamer.ids)
-                    with self._lock:
-                        self.measured = self.streamer._to_joint(state.position)
-                except BusError:
-                    pass
-                if virtual:
-                    self.bus.sleep(dt)  # the twin's clock keeps pace with the page's
-                delay = next_t - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                else:
-                    next_t = time.monotonic()
-        except Exception as exc:  # noqa: BLE001 - reported to the page and the terminal
-            self._error = str(exc)
-        finally:
-            try:
-                self.streamer.hold()
-            except BusError:
-                pass
-
     def _handler(self):
         server = self
 
@@ -296,7 +260,7 @@ class TrackballServer:
                 self._send(code, json.dumps(obj).encode(), "application/json")
 
             def do_GET(self):  # noqa: N802 - http.server's name
-                server._last_seen = time.monotonic()
+                server.head.heartbeat()
                 path = self.path.split("?")[0]
                 if path == "/":
                     page = (resources.files("rigctl") / "web" / "trackball.html").read_bytes()
@@ -313,7 +277,7 @@ class TrackballServer:
                     self._json(404, {"error": f"no such page {path}"})
 
             def do_POST(self):  # noqa: N802 - http.server's name
-                server._last_seen = time.monotonic()
+                server.head.heartbeat()
                 try:
                     n = int(self.headers.get("Content-Length") or 0)
                     if n > 65536:
@@ -344,16 +308,15 @@ class TrackballServer:
 
     def start(self) -> "TrackballServer":
         """Serve and steer in background threads (returns at once)."""
-        self._last_seen = time.monotonic()
-        for target, name in ((self._httpd.serve_forever, "rigctl-trackball-http"), (self._control, "rigctl-trackball-control")):
-            th = threading.Thread(target=target, name=name, daemon=True)
-            th.start()
-            self._threads.append(th)
+        self.head.start()
+        th = threading.Thread(target=self._httpd.serve_forever, name="rigctl-trackball-http", daemon=True)
+        th.start()
+        self._threads.append(th)
         return self
 
     def stop(self) -> None:
         """Stop steering (the head holds), stop serving."""
-        self._stop.set()
+        self.head.stop()
         self._httpd.shutdown()
         self._httpd.server_close()
         for th in self._threads:

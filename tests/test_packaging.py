@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 from importlib import resources
@@ -21,9 +20,13 @@ def test_data_folders_are_reachable_as_package_resources():
 
 
 def installed_rigctl() -> str | None:
-    """The console script of the environment running the tests, if rigctl is installed there."""
+    """The console script of the environment running the tests, if rigctl is installed there.
+
+    Only next to this Python: a ``rigctl`` elsewhere on PATH may be Hamlib's radio-control
+    program of the same name (Debian's libhamlib-utils installs /usr/bin/rigctl).
+    """
     candidate = Path(sys.executable).parent / "rigctl"
-    return str(candidate) if candidate.exists() else shutil.which("rigctl")
+    return str(candidate) if candidate.exists() else None
 
 
 @pytest.mark.skipif(installed_rigctl() is None, reason="rigctl is not pip-installed in this environment")

@@ -1,0 +1,209 @@
+"""Hamlib's ``rotctld`` network protocol, so antenna and sky trackers (gpredict, ``rotctl -m 2``) steer the rig.
+
+A line protocol over TCP (Hamlib 4.5 ``rotctld``, whose replies this mirrors byte for byte):
+
+=======================  ==========================  ============================================
+short                    long                        reply
+=======================  ==========================  ============================================
+``P az el``              ``\\set_pos az el``          ``RPRT 0``; ``RPRT -1`` outside the limits
+``p``                    ``\\get_pos``                ``az\\nel\\n`` (measured, 2 decimals)
+``S``                    ``\\stop``                   ``RPRT 0``: brake and hold
+``K``                    ``\\park``                   ``RPRT 0``: go to the park pose (az of pan 0, el 0)
+``M dir speed``          ``\\move dir speed``         ``RPRT 0``: move continuously (2 up, 4 down, 8 left
+                                                     = counter-clockwise, 16 right, 32/64/128/256 the
+                                                     diagonals) at speed 1–100 % until ``S``
+``_``                    ``\\get_info``               the rig's name
+``\\dump_state``                                      protocol 1, model 2, the az/el limits, ``done``
+``q``, ``Q``             ``\\quit``                   the connection closes
+=======================  ==========================  ============================================
+
+A ``+`` before a command asks for the extended reply (``get_pos:\\nAzimuth: …\\nElevation: …\\nRPRT
+0``); ``;``, ``|`` or ``,`` do the same with that character instead of the newlines.  A malformed
+or unknown command gets ``RPRT -1`` or ``RPRT -4`` (not implemented), never a crash.
+
+Azimuth and elevation: Hamlib's azimuth is a compass bearing (clockwise from north), rigctl's pan
+counter-clockwise from the rig's forward; ``az = azimuth_offset − pan`` with the offset the bearing
+the rig faces at pan 0 (default 0: it faces north).  Elevation is tilt.  Where the rig may flip
+over (tilt past 90°), the maximum elevation is its tilt maximum (up to 180°): a pass through the
+zenith continues over the top instead of swinging the azimuth round; ``\\dump_state`` says so with
+``flip=1`` (a key Hamlib clients ignore).  Two clients at once: the last command wins.
+"""
+
+from __future__ import annotations
+
+import math
+import socketserver
+import threading
+
+import numpy as np
+
+from .errors import RigctlError
+from .live import LiveHead
+
+__all__ = ["RotctldServer", "RPRT_OK", "RPRT_EINVAL", "RPRT_ENIMPL"]
+
+RPRT_OK, RPRT_EINVAL, RPRT_ENIMPL = 0, -1, -4
+_LONG = {"set_pos": "P", "get_pos": "p", "stop": "S", "park": "K", "move": "M", "get_info": "_",
+         "dump_state": "dump_state", "quit": "q"}
+_NAMES = {"P": "set_pos", "p": "get_pos", "S": "stop", "K": "park", "M": "move", "_": "get_info",
+          "dump_state": "dump_state"}
+_MOVES = {2: (0, 1), 4: (0, -1), 8: (1, 0), 16: (-1, 0), 32: (1, 1), 64: (-1, 1), 128: (1, -1), 256: (-1, -1)}
+
+
+class RotctldServer:
+    """Serve rotctld on `listen` for a :class:`~rigctl.live.LiveHead`.
+
+    Parameters
+    ----------
+    head : LiveHead
+    listen : (host, port)
+        Port 0 picks a free one (see :attr:`address`).
+    azimuth_offset : float
+        The compass bearing (degrees) the rig faces at pan 0.
+    """
+
+    def __init__(self, head: LiveHead, listen: tuple[str, int] = ("127.0.0.1", 4533), azimuth_offset: float = 0.0) -> None:
+        self.head = head
+        self.rig = head.rig
+        self.azimuth_offset = float(azimuth_offset)
+        server = self
+
+        class Handler(socketserver.StreamRequestHandler):
+            def handle(self):
+                for raw in self.rfile:
+                    try:
+                        line = raw.decode("ascii", "replace").strip()
+                    except Exception:  # noqa: BLE001
+                        line = ""
+                    if not line:
+                        continue
+                    reply, close = server.execute(line)
+                    if reply:
+                        self.wfile.write(reply.encode())
+                        self.wfile.flush()
+                    if close:
+                        return
+
+        socketserver.ThreadingTCPServer.allow_reuse_address = True
+        try:
+            self._tcp = socketserver.ThreadingTCPServer(listen, Handler)
+        except OSError as exc:
+            raise RigctlError(f"cannot listen on {listen[0]}:{listen[1]} for rotctld: {exc.strerror or exc}",
+                              hint="choose another port: --rotctld 127.0.0.1:PORT") from None
+        self._tcp.daemon_threads = True
+        self._thread: threading.Thread | None = None
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self._tcp.server_address[:2]
+
+    # ------------------------------------------------------------------ az/el <-> pan/tilt
+
+    def limits(self) -> tuple[float, float, float, float]:
+        """min_az, max_az, min_el, max_el in degrees."""
+        pan_min, pan_max = math.degrees(self.rig.pan.min), math.degrees(self.rig.pan.max)
+        tilt_min, tilt_max = math.degrees(self.rig.tilt.min), math.degrees(self.rig.tilt.max)
+        max_el = min(tilt_max, 180.0) if self.rig.flip_over else min(tilt_max, 90.0)
+        return self.azimuth_offset - pan_max, self.azimuth_offset - pan_min, max(tilt_min, -90.0), max_el
+
+    def to_joints(self, az: float, el: float) -> tuple[float, float]:
+        return math.radians(self.azimuth_offset - az), math.radians(el)
+
+    def to_azel(self, pan: float, tilt: float) -> tuple[float, float]:
+        return self.azimuth_offset - math.degrees(pan), math.degrees(tilt)
+
+    # ------------------------------------------------------------------ commands
+
+    def execute(self, line: str) -> tuple[str, bool]:
+        """One command line → (reply text, close the connection?)."""
+        self.head.heartbeat()
+        sep = None
+        if line[0] in "+;|,":
+            sep = "\n" if line[0] == "+" else line[0]
+            line = line[1:].strip()
+        if not line:
+            return self._rprt(RPRT_EINVAL, sep, None), False
+        if line.startswith("\\"):
+            word, _, rest = line[1:].partition(" ")
+            cmd = _LONG.get(word)
+            if cmd is None:
+                return self._rprt(RPRT_ENIMPL, sep, None), False
+            args = rest.split()
+        else:
+            cmd, args = line[0], line[1:].split()
+        if cmd in ("q", "Q"):
+            return "", True
+        try:
+            return self._dispatch(cmd, args, sep), False
+        except (ValueError, IndexError):
+            return self._rprt(RPRT_EINVAL, sep, _NAMES.get(cmd)), False
+
+    def _rprt(self, code: int, sep: str | None, name: str | None, body: list[str] | None = None) -> str:
+        if sep is None:
+            return "".join(f"{b}\n" for b in body or []) if body else f"RPRT {code}\n"
+        parts = ([f"{name}:"] if name else []) + (body or []) + [f"RPRT {code}"]
+        return sep.join(parts) + "\n"
+
+    def _dispatch(self, cmd: str, args: list[str], sep: str | None) -> str:
+        name = _NAMES.get(cmd)
+        if cmd == "P":
+            az, el = float(args[0]), float(args[1])
+            if not (math.isfinite(az) and math.isfinite(el)):
+                raise ValueError("not finite")
+            min_az, max_az, min_el, max_el = self.limits()
+            if not (min_az <= az <= max_az and min_el <= el <= max_el):
+                return self._rprt(RPRT_EINVAL, sep, name)
+            self.head.set_speed(None)
+            self.head.set_target(*self.to_joints(az, el))
+            return self._rprt(RPRT_OK, sep, name, [f"{az:.6f}", f"{el:.6f}"] if sep else None)
+        if cmd == "p":
+            az, el = self.to_azel(*self.head.pose())
+            if sep is None:
+                return f"{az:.2f}\n{el:.2f}\n"
+            return self._rprt(RPRT_OK, sep, name, [f"Azimuth: {az:.2f}", f"Elevation: {el:.2f}"])
+        if cmd == "S":
+            self.head.stop_motion()
+            return self._rprt(RPRT_OK, sep, name)
+        if cmd == "K":
+            self.head.set_speed(None)
+            self.head.set_target(0.0, 0.0)
+            return self._rprt(RPRT_OK, sep, name)
+        if cmd == "M":
+            direction, speed = int(args[0]), int(args[1])
+            if direction not in _MOVES or not 1 <= speed <= 100:
+                return self._rprt(RPRT_EINVAL, sep, name)
+            dpan, dtilt = _MOVES[direction]
+            here = self.head.pose()
+            # Aim at the limit in that direction; the follower's speed fraction scales with `speed`.
+            pan = self.rig.pan.max if dpan > 0 else self.rig.pan.min if dpan < 0 else here[0]
+            tilt = self.rig.tilt.max if dtilt > 0 else self.rig.tilt.min if dtilt < 0 else here[1]
+            self.head.set_speed(speed / 100.0)
+            self.head.set_target(pan, tilt)
+            return self._rprt(RPRT_OK, sep, name)
+        if cmd == "_":
+            info = f"rigctl {self.rig.name}"
+            return f"{info}\n" if sep is None else self._rprt(RPRT_OK, sep, name, [f"Info: {info}"])
+        if cmd == "dump_state":
+            min_az, max_az, min_el, max_el = self.limits()
+            flip = 1 if self.rig.flip_over and max_el > 90 else 0
+            if sep is None:
+                return (f"1\n2\nmin_az={min_az:.6f}\nmax_az={max_az:.6f}\nmin_el={min_el:.6f}\nmax_el={max_el:.6f}\n"
+                        f"south_zero=0\nrot_type=AzEl\nflip={flip}\ndone\n")
+            return self._rprt(RPRT_OK, sep, name, [
+                "rotctld Protocol Ver: 1", "Rotor Model: 2", f"Minimum Azimuth: {min_az:.6f}",
+                f"Maximum Azimuth: {max_az:.6f}", f"Minimum Elevation: {min_el:.6f}",
+                f"Maximum Elevation: {max_el:.6f}", "South Zero: 0", "rot_type=AzEl", f"flip={flip}", "done"])
+        return self._rprt(RPRT_ENIMPL, sep, name)
+
+    # ------------------------------------------------------------------ running
+
+    def start(self) -> "RotctldServer":
+        self._thread = threading.Thread(target=self._tcp.serve_forever, name="rigctl-rotctld", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._tcp.shutdown()
+        self._tcp.server_close()
+        if self._thread is not None:
+            self._thread.join(10)
