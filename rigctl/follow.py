@@ -60,6 +60,10 @@ class Follower:
         self.default_speed = float(speed)
         self.set_speed(speed)
 
+    def close(self) -> None:
+        """Release the Ruckig objects now (rather than at interpreter shutdown)."""
+        self._otg = self._in = self._out = None
+
     def set_speed(self, speed: float) -> None:
         """Use this fraction (0 < speed ≤ 1) of the rig's velocity and acceleration limits from now on."""
         if not 0 < speed <= 1:

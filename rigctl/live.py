@@ -129,3 +129,5 @@ class LiveHead:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(10)
+        with self.lock:
+            self.follower.close()

@@ -120,11 +120,26 @@ def test_serve_exits_0_on_sigterm_and_holds():
     proc = subprocess.Popen([sys.executable, "-m", "rigctl", "serve", "--rotctld", "127.0.0.1:0"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=ROOT)
     line = proc.stdout.readline()
-    assert "rotctld on 127.0.0.1:" in line, proc.stderr.read()
+    if "rotctld (TCP) on 127.0.0.1:" not in line:
+        proc.kill()
+        pytest.fail(f"unexpected first line {line!r}: {proc.stderr.read()}")
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(20) == 0
-    r = subprocess.run([sys.executable, "-m", "rigctl", "serve"], capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 2 and "--rotctld" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "rigctl", "serve"], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert r.returncode == 2 and "--rotctld" in r.stderr and "--visca" in r.stderr
     r = subprocess.run([sys.executable, "-m", "rigctl", "serve", "--rotctld", "0.0.0.0:4533"], capture_output=True,
                        text=True, cwd=ROOT)
     assert r.returncode == 2 and "loopback" in r.stderr
+
+
+def test_two_clients_at_once_the_last_command_wins(server):
+    with socket.create_connection(server.address, timeout=5) as a, socket.create_connection(server.address, timeout=5) as b:
+        fa, fb = a.makefile("rwb"), b.makefile("rwb")
+        fa.write(b"P 10 20\n"); fa.flush()
+        assert fa.readline() == b"RPRT 0\n"
+        fb.write(b"P -20 30\n"); fb.flush()
+        assert fb.readline() == b"RPRT 0\n"
+        target = server.head.follower.target
+        assert math.degrees(target[0]) == pytest.approx(20) and math.degrees(target[1]) == pytest.approx(30)
+        fa.write(b"p\n"); fa.flush()
+        assert len([fa.readline(), fa.readline()]) == 2  # both clients are still served

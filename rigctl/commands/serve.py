@@ -1,8 +1,8 @@
-"""``rigctl serve [--port P] [--rig R] [--rotctld [HOST:]PORT]``: let existing clients drive the rig.
+"""``rigctl serve [--port P] [--rig R] [--visca [HOST:]PORT] [--rotctld [HOST:]PORT]``: let existing clients drive the rig.
 
-The Hamlib ``rotctld`` front end (gpredict, ``rotctl -m 2``) is in; VISCA-over-IP is still to come.
-One process drives one rig; loopback unless ``--allow-remote``; SIGINT or SIGTERM stops motion
-(the head holds) and exits 0.
+Sony VISCA over IP (OBS, Companion, vMix; UDP) and Hamlib ``rotctld`` (gpredict, ``rotctl -m 2``;
+TCP), either or both, driving one rig through one :class:`rigctl.live.LiveHead`.  Loopback unless
+``--allow-remote``; SIGINT or SIGTERM stops motion (the head holds) and exits 0.
 """
 
 from __future__ import annotations
@@ -16,8 +16,13 @@ from ._common import add_rig_arguments, check_rate, rig_from
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("serve", help="serve the rig to rotctld clients (gpredict, rotctl -m 2)")
+    p = sub.add_parser("serve", help="let VISCA-over-IP and rotctld clients drive the rig (OBS, Companion, gpredict)")
     add_rig_arguments(p)
+    p.add_argument("--visca", metavar="[HOST:]PORT", help="Sony VISCA over IP on this UDP address (e.g. 52381)")
+    p.add_argument("--visca-presets", default="rigctl-visca-presets.json", metavar="FILE",
+                   help="where VISCA memory presets are kept (default ./rigctl-visca-presets.json)")
+    p.add_argument("--visca-units-per-degree", type=float, default=2448 / 170.0, metavar="U",
+                   help="VISCA position units per degree (default 14.4, Sony/PTZOptics)")
     p.add_argument("--rotctld", metavar="[HOST:]PORT", help="Hamlib rotctld protocol on this TCP address (e.g. 4533)")
     p.add_argument("--azimuth-offset", type=float, default=0.0, metavar="DEG",
                    help="compass bearing the rig faces at pan 0 (default 0: north)")
@@ -30,24 +35,36 @@ def run(args: argparse.Namespace) -> int:
     from ..live import LiveHead
     from ..rotctld import RotctldServer
     from ..trackball_server import parse_listen
+    from ..visca import ViscaServer
 
-    if not args.rotctld:
-        raise RigctlError("rigctl serve needs a front end: --rotctld [HOST:]PORT",
+    if not (args.rotctld or args.visca):
+        raise RigctlError("rigctl serve needs a front end: --visca [HOST:]PORT and/or --rotctld [HOST:]PORT",
                           hint="e.g. rigctl serve --rotctld 4533, then rotctl -m 2 -r 127.0.0.1:4533")
+    if not args.visca_units_per_degree > 0:
+        raise RigctlError(f"--visca-units-per-degree {args.visca_units_per_degree:g}: must be positive",
+                          hint="14.4 is Sony's 2448 units for 170°")
     check_rate(args.rate)
-    listen = parse_listen(args.rotctld, args.allow_remote)
+    rot_listen = parse_listen(args.rotctld, args.allow_remote) if args.rotctld else None
+    visca_listen = parse_listen(args.visca, args.allow_remote) if args.visca else None
     rig = rig_from(args)
     with open_bus(rig, args.port) as bus:
         head = LiveHead(bus, rig, args.rate or 50.0)
-        server = RotctldServer(head, listen, azimuth_offset=args.azimuth_offset)
+        servers = []
+        if rot_listen:
+            servers.append(("rotctld (TCP)", RotctldServer(head, rot_listen, azimuth_offset=args.azimuth_offset)))
+        if visca_listen:
+            servers.append(("VISCA (UDP)", ViscaServer(head, visca_listen, presets=args.visca_presets,
+                                                       units_per_degree=args.visca_units_per_degree)))
         done = threading.Event()
         signal.signal(signal.SIGINT, lambda *a: done.set())
         signal.signal(signal.SIGTERM, lambda *a: done.set())
         head.start()
-        server.start()
-        host, port = server.address
-        print(f"rigctl serve: rotctld on {host}:{port} for {rig.name}; Ctrl-C stops (the head holds)", flush=True)
+        for _, server in servers:
+            server.start()
+        where = ", ".join(f"{name} on {s.address[0]}:{s.address[1]}" for name, s in servers)
+        print(f"rigctl serve: {where} for {rig.name}; Ctrl-C stops (the head holds)", flush=True)
         done.wait()
-        server.stop()
+        for _, server in servers:
+            server.stop()
         head.stop()
     return 0

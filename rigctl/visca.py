@@ -1,0 +1,288 @@
+"""Sony VISCA over IP (UDP), so PTZ-camera software (OBS plugins, Bitfocus Companion, vMix) steers the rig.
+
+Each datagram: an 8-byte header — payload type (2 bytes: ``01 00`` command, ``01 10`` inquiry,
+``02 00`` control), payload length (2), sequence number (4, echoed in every reply) — then the
+VISCA message ``8x … FF``.  Replies go back to the sender with type ``01 11`` (``02 01`` for
+control): ACK ``90 4y FF``, completion ``90 5y FF`` (y: the command socket, 1 or 2), an inquiry's
+answer ``90 50 … FF``, or an error: ``90 60 02 FF`` syntax error, ``90 60 03 FF`` buffer full,
+``90 6y 41 FF`` command not executable.
+
+Commands (the pan-tilt set of Sony's EVI/BRC protocol):
+
+- ``81 01 06 01 VV WW XX YY FF`` drive: pan speed VV 01–18, tilt speed WW 01–17; XX 01 left,
+  02 right, 03 stop; YY 01 up, 02 down, 03 stop; diagonals by combining them;
+- ``81 01 06 02 VV WW 0Y0Y0Y0Y 0Z0Z0Z0Z FF`` absolute position, ``06 03`` relative;
+- ``81 01 06 04 FF`` home, ``81 01 06 05 FF`` reset (re-initialise: home);
+- ``81 09 06 12 FF`` pan-tilt position inquiry;
+- ``81 01 04 3F 0p pp FF`` memory: p = 0 reset, 1 set, 2 recall preset pp; presets live in a
+  JSON file so they survive restarts;
+- ``81 01 00 01 FF`` interface clear; control ``01`` resets the sequence number.
+
+Absolute and relative moves hold a command socket until the head arrives (then the completion is
+sent; a move replaced by a newer command completes when the head reaches the newer target); two
+such moves in flight fill both sockets and a third gets *buffer full*, as on a camera.
+Drive, home and memory complete at once.  Other valid categories (zoom, focus, power) are *not
+executable* here.
+
+Units: VISCA positions are signed 16-bit, camera-specific; here :data:`UNITS_PER_DEGREE` (14.4,
+the common 2448 units for 170° of Sony/PTZOptics heads) unless configured, with 0 at pan = tilt =
+0, positive pan to the left (rigctl's positive pan) and positive tilt up.  Speeds map linearly to
+a fraction of the rig's velocity limit (pan 24 = full, tilt 23 = full).  Every target goes through
+:class:`rigctl.live.LiveHead` (clamped to the limits, jerk-limited).  Two clients at once: the last
+command wins; each gets its own replies.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import threading
+import time
+
+from .errors import RigctlError
+from .live import LiveHead
+
+__all__ = ["ViscaServer", "UNITS_PER_DEGREE", "SYNTAX_ERROR", "BUFFER_FULL"]
+
+UNITS_PER_DEGREE = 2448 / 170.0
+SYNTAX_ERROR = bytes.fromhex("90 60 02 FF")
+BUFFER_FULL = bytes.fromhex("90 60 03 FF")
+_CMD, _INQ, _CTRL = 0x0100, 0x0110, 0x0200
+_REPLY, _CTRL_REPLY = 0x0111, 0x0201
+#: A move has arrived when the measured pose is this close to its target (rad).
+ARRIVED = math.radians(0.5)
+
+
+def _nibbles(data: bytes) -> int:
+    """Four ``0x0N`` bytes → a signed 16-bit integer."""
+    if len(data) != 4 or any(b > 0x0F for b in data):
+        raise ValueError("bad position nibbles")
+    value = (data[0] << 12) | (data[1] << 8) | (data[2] << 4) | data[3]
+    return value - 0x10000 if value & 0x8000 else value
+
+
+def _to_nibbles(value: int) -> bytes:
+    v = value & 0xFFFF
+    return bytes(((v >> 12) & 0xF, (v >> 8) & 0xF, (v >> 4) & 0xF, v & 0xF))
+
+
+class ViscaServer:
+    """Serve VISCA over IP on `listen` (UDP) for a :class:`~rigctl.live.LiveHead`.
+
+    Parameters
+    ----------
+    head : LiveHead
+    listen : (host, port)
+        UDP address; port 0 picks a free one (see :attr:`address`).
+    presets : str
+        JSON file for memory presets (created when a preset is set).
+    units_per_degree : float
+    """
+
+    def __init__(self, head: LiveHead, listen: tuple[str, int] = ("127.0.0.1", 52381),
+                 presets: str = "rigctl-visca-presets.json", units_per_degree: float = UNITS_PER_DEGREE) -> None:
+        self.head = head
+        self.rig = head.rig
+        self.units = float(units_per_degree)
+        self.presets_path = presets
+        self.presets = self._load_presets()
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # Shares the port with clients that bind it on the wildcard address (visca-over-ip does).
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            self._sock.bind(listen)
+        except OSError as exc:
+            raise RigctlError(f"cannot listen on {listen[0]}:{listen[1]} for VISCA: {exc.strerror or exc}",
+                              hint="choose another address: --visca 127.0.0.1:PORT") from None
+        self._sock.settimeout(0.05)
+        self._pending: dict[int, tuple[tuple, int, tuple[float, float]]] = {}  # socket -> (addr, seq, target)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self._sock.getsockname()[:2]
+
+    # ------------------------------------------------------------------ presets
+
+    def _load_presets(self) -> dict[str, list[float]]:
+        try:
+            with open(self.presets_path, encoding="utf-8") as f:
+                data = json.load(f)
+            return {str(k): [float(v[0]), float(v[1])] for k, v in data.items()}
+        except (OSError, ValueError, TypeError, KeyError, IndexError):
+            return {}
+
+    def _save_presets(self) -> None:
+        tmp = self.presets_path + ".part"
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(self.presets, f, indent=1)
+        os.replace(tmp, self.presets_path)
+
+    # ------------------------------------------------------------------ units
+
+    def to_units(self, pan: float, tilt: float) -> tuple[int, int]:
+        clip = lambda v: max(-0x8000, min(0x7FFF, round(v)))  # noqa: E731
+        return clip(math.degrees(pan) * self.units), clip(math.degrees(tilt) * self.units)
+
+    def to_joints(self, pan_units: int, tilt_units: int) -> tuple[float, float]:
+        return math.radians(pan_units / self.units), math.radians(tilt_units / self.units)
+
+    # ------------------------------------------------------------------ messages
+
+    def handle(self, datagram: bytes, addr) -> list[bytes]:
+        """One datagram → the datagrams to send back (each with its header)."""
+        self.head.heartbeat()
+        if len(datagram) < 8:
+            return []  # not even a header: nothing to echo a sequence number with
+        ptype = int.from_bytes(datagram[0:2], "big")
+        length = int.from_bytes(datagram[2:4], "big")
+        seq = datagram[4:8]
+        payload = datagram[8:]
+
+        def reply(body: bytes, kind: int = _REPLY) -> bytes:
+            return kind.to_bytes(2, "big") + len(body).to_bytes(2, "big") + seq + body
+
+        if ptype == _CTRL:
+            if payload[:1] == b"\x01" and length == len(payload):
+                return [reply(b"\x01", _CTRL_REPLY)]  # sequence number reset
+            return [reply(b"\x0f\x01", _CTRL_REPLY)]  # control error: abnormal message
+        if ptype not in (_CMD, _INQ) or length != len(payload) or len(payload) < 3 or payload[-1] != 0xFF \
+                or payload[0] & 0xF0 != 0x80 or 0xFF in payload[:-1]:
+            return [reply(SYNTAX_ERROR)]
+        body = payload[1:-1]
+        try:
+            if ptype == _INQ or body[:1] == b"\x09":
+                return [reply(self._inquiry(body))]
+            return [reply(r) for r in self._command(body, addr, seq)]
+        except (ValueError, IndexError):
+            return [reply(SYNTAX_ERROR)]
+
+    def _inquiry(self, body: bytes) -> bytes:
+        if body == b"\x09\x06\x12":
+            pan, tilt = self.to_units(*self.head.pose())
+            return b"\x90\x50" + _to_nibbles(pan) + _to_nibbles(tilt) + b"\xff"
+        if body[:1] == b"\x09" and len(body) >= 3:
+            return bytes.fromhex("90 60 41 FF")  # a valid inquiry we do not answer
+        raise ValueError("not an inquiry")
+
+    def _command(self, body: bytes, addr, seq: bytes) -> list[bytes]:
+        if body[:1] != b"\x01":
+            raise ValueError("not a command")
+        cat = body[1:3]
+        if cat == b"\x00\x01" and len(body) == 3:  # interface clear
+            with self._lock:
+                self._pending.clear()
+            return [bytes.fromhex("90 50 FF")]
+        if cat[:1] == b"\x06":
+            op = cat[1:2]
+            if op == b"\x01" and len(body) == 7:
+                return self._drive(body[3], body[4], body[5], body[6])
+            if op in (b"\x02", b"\x03") and len(body) == 13:
+                return self._position(body[3], body[4], _nibbles(body[5:9]), _nibbles(body[9:13]), op == b"\x03", addr, seq)
+            if op in (b"\x04", b"\x05") and len(body) == 3:  # home, reset
+                self.head.set_speed(None)
+                self.head.set_target(0.0, 0.0)
+                return [bytes.fromhex("90 41 FF"), bytes.fromhex("90 51 FF")]
+            raise ValueError("unknown pan-tilt command")
+        if cat == b"\x04\x3f" and len(body) == 5:
+            return self._memory(body[3], body[4])
+        if cat[:1] in (b"\x04", b"\x00", b"\x7e") and len(body) >= 3:
+            return [bytes.fromhex("90 61 41 FF")]  # zoom, focus, power...: not executable here
+        raise ValueError("unknown command")
+
+    def _drive(self, vv: int, ww: int, xx: int, yy: int) -> list[bytes]:
+        # Speeds are 01-18 / 01-17; clients send 00 for an axis that stays, so accept it.
+        if not (0 <= vv <= 0x18 and 0 <= ww <= 0x17 and xx in (1, 2, 3) and yy in (1, 2, 3)):
+            raise ValueError("bad drive parameters")
+        here = self.head.pose()
+        pan = self.rig.pan.max if xx == 1 else self.rig.pan.min if xx == 2 else here[0]
+        tilt = self.rig.tilt.max if yy == 1 else self.rig.tilt.min if yy == 2 else here[1]
+        if xx == 3 and yy == 3:
+            self.head.stop_motion()
+        else:
+            speed = max(vv / 0x18 if xx != 3 else 0.0, ww / 0x17 if yy != 3 else 0.0)
+            self.head.set_speed(min(max(speed, 0.02), 1.0))
+            self.head.set_target(pan, tilt)
+        return [bytes.fromhex("90 41 FF"), bytes.fromhex("90 51 FF")]
+
+    def _position(self, vv: int, ww: int, pan_u: int, tilt_u: int, relative: bool, addr, seq: bytes) -> list[bytes]:
+        if not (0 <= vv <= 0x18 and 0 <= ww <= 0x17):
+            raise ValueError("bad speeds")
+        pan, tilt = self.to_joints(pan_u, tilt_u)
+        if relative:
+            here = self.head.pose()
+            pan, tilt = here[0] + pan, here[1] + tilt
+        with self._lock:
+            free = [s for s in (1, 2) if s not in self._pending]
+            if not free:
+                return [BUFFER_FULL]
+            sock = free[0]
+            self.head.set_speed(min(1.0, max(vv / 0x18, ww / 0x17, 0.02)))
+            target = self.head.set_target(pan, tilt)
+            self._pending[sock] = (addr, seq, (float(target[0]), float(target[1])))
+        return [bytes((0x90, 0x40 | sock, 0xFF))]
+
+    def _memory(self, p: int, pp: int) -> list[bytes]:
+        key = str(pp)
+        if p == 0:
+            self.presets.pop(key, None)
+            self._save_presets()
+        elif p == 1:
+            self.presets[key] = [float(v) for v in self.head.pose()]
+            self._save_presets()
+        elif p == 2:
+            if key not in self.presets:
+                return [bytes.fromhex("90 41 FF"), bytes.fromhex("90 61 41 FF")]
+            self.head.set_speed(None)
+            self.head.set_target(*self.presets[key])
+        else:
+            raise ValueError("bad memory operation")
+        return [bytes.fromhex("90 41 FF"), bytes.fromhex("90 51 FF")]
+
+    # ------------------------------------------------------------------ running
+
+    def _completions(self) -> None:
+        with self._lock:
+            pending = list(self._pending.items())
+        if not pending:
+            return
+        here = self.head.pose()
+        with self.head.lock:
+            current = self.head.follower.target
+        arrived = abs(here[0] - current[0]) < ARRIVED and abs(here[1] - current[1]) < ARRIVED
+        for sock, (addr, seq, target) in pending:
+            # A move completes when the head has come to its target — or, if a newer command has
+            # replaced that target, when the head has come to the newer one.
+            if arrived:
+                body = bytes((0x90, 0x50 | sock, 0xFF))
+                self._sock.sendto(_REPLY.to_bytes(2, "big") + len(body).to_bytes(2, "big") + seq + body, addr)
+                with self._lock:
+                    self._pending.pop(sock, None)
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, addr = self._sock.recvfrom(2048)
+            except socket.timeout:
+                data = None
+            except OSError:
+                break
+            if data is not None:
+                for out in self.handle(data, addr):
+                    self._sock.sendto(out, addr)
+            self._completions()
+
+    def start(self) -> "ViscaServer":
+        self._thread = threading.Thread(target=self._serve, name="rigctl-visca", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(10)
+        self._sock.close()
