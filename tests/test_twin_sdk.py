@@ -143,10 +143,10 @@ def test_reboot(port):
 def test_rigsim_runs_on_the_virtual_clock(rigsim_port):
     ser = rigsim_port.ser
     t0 = ser.clock
-    wall = time.perf_counter()
-    ser.sleep(30.0)  # thirty simulated seconds
-    assert time.perf_counter() - wall < 10
+    steps = ser.twin.plant.steps
+    ser.sleep(30.0)  # thirty simulated seconds (how fast is bench_twin.py's business)
     assert ser.clock - t0 == pytest.approx(30.0)
+    assert ser.twin.plant.steps - steps == pytest.approx(30.0 / ser.twin.plant.dt, abs=1)  # the physics ran them
     # a missing reply times out after the packet timeout, in virtual time: wire time + 2 ms
     # (an in-process twin has no adapter latency; the stock SDK would wait 2 × 16 ms more)
     t0 = ser.clock
