@@ -442,11 +442,3 @@ def split_fast_status(params_with_first_error: bytes, data_length: int) -> list[
         out.append((b[i], b[i + 1], bytes(b[i + 2 : i + 2 + data_length])))
         i += step
     return out
-
-
-def iter_u16(values: Iterable[int]) -> bytes:
-    """Little-endian 16-bit words of `values` (addresses and lengths in instruction parameters)."""
-    out = bytearray()
-    for v in values:
-        out += int(v).to_bytes(2, "little")
-    return bytes(out)

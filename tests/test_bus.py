@@ -255,3 +255,9 @@ def test_two_threads_are_serialised_not_refused(bus):
     for th in threads:
         th.join(60)
     assert errors == []
+
+
+def test_bulk_read_of_different_registers(bus):
+    values = bus.bulk_read_raw([(1, "Present Position"), (2, "Model Number")])
+    assert values[(2, "Model Number")] == 1020
+    assert abs(values[(1, "Present Position")] - bus.read_raw(1, "Present Position")) <= 2  # the head is at rest

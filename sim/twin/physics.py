@@ -28,7 +28,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import mujoco
-import numpy as np
 
 from .servo import Drive, Servo
 
@@ -171,7 +170,3 @@ class Plant:
                 k += 1
         self.steps = end
         return n * dt
-
-    def joint_positions(self) -> np.ndarray:
-        """Joint angles of the channels (rad, MuJoCo's joint frame), shape (n_channels,)."""
-        return np.array([self.data.qpos[ch.qpos] for ch in self.channels])

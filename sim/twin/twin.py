@@ -264,9 +264,6 @@ class Twin:
         """When the next pending reply reaches the host (s), or None."""
         return self._replies[0][0] if self._replies else None
 
-    def pending_replies(self) -> int:
-        return len(self._replies)
-
     # ------------------------------------------------------------------ dispatch
 
     def _listening(self, host_baud: int | None) -> list[Servo]:
