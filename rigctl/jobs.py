@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -128,10 +128,7 @@ def drive(move: Move, rig: Rig, *, port: str | None = None, rate: float | None =
         first = traj.violations[0].describe() if traj.violations else "limits exceeded"
         raise InfeasibleMoveError(f"{move.name}: cannot be driven on {rig.name}: {first}",
                                   hint="rigctl plan MOVE --policy fit shows what it would take")
-    cfg = config or StreamConfig(rate=rate)
-    if cfg.rate != rate:
-        cfg = StreamConfig(rate=rate, watchdog=cfg.watchdog, approach_speed=cfg.approach_speed, settle=cfg.settle,
-                           max_silence=cfg.max_silence, profile=cfg.profile)
+    cfg = replace(config, rate=rate) if config else StreamConfig(rate=rate)
     own = bus is None
     bus = bus or open_bus(rig, port)
     try:
@@ -219,7 +216,7 @@ def teach(path: str | os.PathLike, rig: Rig, *, port: str | None = None, rate: f
                 if before_each:
                     before_each(t)
                 state = bus.sync_read_positions(streamer.ids, velocity=True)
-                q = streamer._to_joint(state.position)
+                q = streamer.to_joint(state.position)
                 rates = (float(rig.pan.direction * state.velocity[0]), float(rig.tilt.direction * state.velocity[1]))
                 writer.add(t, (math.nan, math.nan), q, rates, state.errors)
                 if progress and (k % 10 == 0 or k == n - 1):

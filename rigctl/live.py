@@ -49,7 +49,8 @@ class LiveHead:
         self.follower = Follower(rig, rate, here, speed=speed)
         self.measured = here
         self.error: str | None = None
-        self._last_seen = time.monotonic()
+        #: ``time.monotonic()`` of the last :meth:`heartbeat`.
+        self.last_seen = time.monotonic()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -57,7 +58,7 @@ class LiveHead:
 
     def heartbeat(self) -> None:
         """A client is still there."""
-        self._last_seen = time.monotonic()
+        self.last_seen = time.monotonic()
 
     def set_target(self, pan: float, tilt: float) -> np.ndarray:
         """Aim at (pan, tilt) rad; returns the target clamped to the rig's limits."""
@@ -89,18 +90,18 @@ class LiveHead:
         try:
             while not self._stop.is_set():
                 next_t += dt
-                quiet = self.quiet_after is not None and time.monotonic() - self._last_seen > self.quiet_after
+                quiet = self.quiet_after is not None and time.monotonic() - self.last_seen > self.quiet_after
                 if quiet and not braked:
                     self.stop_motion()
                 braked = quiet
                 with self.lock:
                     goal = self.follower.step()
                 self.streamer.check_limits(*goal)
-                self.bus.sync_write_positions(self.streamer.ids, self.streamer._to_servo(goal))
+                self.bus.sync_write_positions(self.streamer.ids, self.streamer.to_servo(goal))
                 try:
                     state = self.bus.sync_read_positions(self.streamer.ids)
                     with self.lock:
-                        self.measured = self.streamer._to_joint(state.position)
+                        self.measured = self.streamer.to_joint(state.position)
                 except BusError:
                     pass  # a lost reply: the next cycle reads again
                 if virtual:

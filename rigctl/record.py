@@ -38,7 +38,7 @@ from .errors import RigctlError
 
 __all__ = [
     "FORMAT", "VERSION", "COLUMNS", "FLUSH_INTERVAL", "RecordingError", "TornRecordingWarning",
-    "Recording", "RecordingWriter", "load_recording", "rig_summary",
+    "Recording", "RecordingWriter", "is_recording", "load_recording", "rig_summary",
 ]
 
 FORMAT = "rigctl-recording"
@@ -195,6 +195,12 @@ class RecordingWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def is_recording(path) -> bool:
+    """Whether `path` looks like a recording (JSON Lines, a header object) rather than a move file (TOML)."""
+    with open(path, "rb") as f:
+        return f.read(64).lstrip().startswith(b"{")
 
 
 def load_recording(path) -> Recording:

@@ -59,11 +59,9 @@ def load_joint_path(path: str | os.PathLike, rig: Rig, rate: float | None = None
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise RigctlError(f"{path}: no such file", hint="a move file (.toml) or a recording")
-    with open(path, "rb") as f:
-        head = f.read(64)
-    if head.lstrip().startswith(b"{"):
-        from .record import load_recording
+    from .record import is_recording, load_recording
 
+    if is_recording(path):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             rec = load_recording(path)

@@ -231,12 +231,14 @@ class Streamer:
     def measure(self) -> np.ndarray:
         """Present (pan, tilt) joint angles, rad, shape (2,)."""
         state = self.bus.sync_read_positions(self.ids)
-        return self._to_joint(state.position)
+        return self.to_joint(state.position)
 
-    def _to_joint(self, servo: np.ndarray) -> np.ndarray:
+    def to_joint(self, servo: np.ndarray) -> np.ndarray:
+        """Joint (pan, tilt) from servo-frame angles, rad, shape (2,)."""
         return np.array([float(self.rig.pan.from_servo(servo[0])), float(self.rig.tilt.from_servo(servo[1]))])
 
-    def _to_servo(self, joint: np.ndarray) -> np.ndarray:
+    def to_servo(self, joint: np.ndarray) -> np.ndarray:
+        """Servo-frame angles from joint (pan, tilt), rad, shape (2,)."""
         return np.array([float(self.rig.pan.to_servo(joint[0])), float(self.rig.tilt.to_servo(joint[1]))])
 
     def _joint_name(self, sid: int) -> str:
@@ -301,7 +303,7 @@ class Streamer:
                 clock.sleep_until(deadline)
                 lateness[k] = clock.now() - deadline
                 self.check_limits(pan[k], tilt[k], t[k])
-                bus.sync_write_positions(ids, self._to_servo(np.array([pan[k], tilt[k]])))
+                bus.sync_write_positions(ids, self.to_servo(np.array([pan[k], tilt[k]])))
                 try:
                     state = bus.sync_read_positions(ids, velocity=True)
                 except NoResponseError as exc:
@@ -321,7 +323,7 @@ class Streamer:
                         ) from exc
                     continue
                 lost_in_row = 0
-                measured = self._to_joint(state.position)
+                measured = self.to_joint(state.position)
                 rep.measured[k] = measured
                 if recorder is not None:
                     rates = (float(self.rig.pan.direction * state.velocity[0]),

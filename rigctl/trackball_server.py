@@ -124,14 +124,6 @@ class TrackballServer:
         return self.head.measured
 
     @property
-    def _last_seen(self) -> float:
-        return self.head._last_seen
-
-    @_last_seen.setter
-    def _last_seen(self, t: float) -> None:
-        self.head._last_seen = t
-
-    @property
     def address(self) -> tuple[str, int]:
         return self._httpd.server_address[:2]
 

@@ -100,7 +100,7 @@ def test_motion_stops_when_the_page_goes_away(server):
     call(server.url, "/drag", {"type": "start", "x": 0.0, "y": 0.0})
     call(server.url, "/drag", {"type": "move", "x": 0.95, "y": 0.0})  # a big turn
     time.sleep(0.3)
-    server._last_seen = time.monotonic() - 5  # the page stopped polling
+    server.head.last_seen = time.monotonic() - 5  # the page stopped polling
     time.sleep(1.5)
     a = server.follower.position.copy()
     time.sleep(0.5)

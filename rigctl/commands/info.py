@@ -116,9 +116,9 @@ def run(args: argparse.Namespace) -> int:
 def _file_info(args: argparse.Namespace) -> int:
     from ..path import load_move
 
-    with open(args.file, "rb") as f:
-        head = f.read(64)
-    if head.lstrip().startswith(b"{"):
+    from ..record import is_recording
+
+    if is_recording(args.file):
         return _recording_info(args)
     move = load_move(args.file)
     summary = {

@@ -179,11 +179,9 @@ def _trapezoid(t: float, p: float, v0: float, goal: float, vmax: float, amax: fl
     vp = math.sqrt(max(amax * sd + 0.5 * speed0 * speed0, 0.0))
     kind = TRIANGULAR
     if vp > vmax:
+        # Cruise at vmax (if speed0 is above a lowered vmax, phase 1 slows down to it).
         vp = vmax
         kind = TRAPEZOIDAL
-        if speed0 > vmax:
-            # Faster than the (lowered) profile velocity: slow down to it first.
-            vp = vmax
     # Phase 1: from speed0 to vp.
     a1 = amax if vp >= speed0 else -amax
     t1 = abs(vp - speed0) / amax
