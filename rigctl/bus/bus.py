@@ -114,6 +114,8 @@ class _Stream:
     """What the streaming primitives need for one set of IDs, computed once."""
 
     ids: tuple[int, ...]
+    profiles: tuple[Profile, ...]
+    fast: bool
     zero: np.ndarray
     per_rad: np.ndarray
     writer: GroupSyncWrite
@@ -440,9 +442,11 @@ class Bus:
     def _stream(self, ids: tuple[int, ...]) -> "_Stream":
         stream = self._streams.get(ids)
         if stream is None:
-            profiles = [self.profile(i) for i in ids]
+            profiles = tuple(self.profile(i) for i in ids)
             stream = _Stream(
                 ids=ids,
+                profiles=profiles,
+                fast=all(self.servo(i).fast_sync_read for i in ids),
                 zero=np.array([p.zero_pulse for p in profiles], dtype=np.float64),
                 per_rad=np.array([p.resolution / (2 * np.pi) for p in profiles]),
                 writer=GroupSyncWrite(self._port, self._ph, profiles[0].address("Goal Position"), 4),
@@ -479,17 +483,16 @@ class Bus:
         ids = tuple(ids)
         start = 126 if current else 128 if velocity else 132
         length = 136 - start
-        infos = [self.servo(i) for i in ids]
-        fast = all(info.fast_sync_read for info in infos)
+        stream = self._stream(ids)
         with self._lock:
-            segments = self._fast_sync_read(ids, start, length) if fast else self._sync_read(ids, start, length)
+            read = self._fast_sync_read if stream.fast else self._sync_read
+            segments = read(ids, start, length)
         n = len(ids)
         pos = np.empty(n)
         vel = np.empty(n) if (velocity or current) else None
         cur = np.empty(n) if current else None
         errs = np.empty(n, dtype=np.uint8)
-        for k, (info, (err, data)) in enumerate(zip(infos, segments)):
-            p = info.profile
+        for k, (p, (err, data)) in enumerate(zip(stream.profiles, segments)):
             errs[k] = err
             pos[k] = (int.from_bytes(data[-4:], "little", signed=True) - p.zero_pulse) * (2 * np.pi / p.resolution)
             if vel is not None:
