@@ -110,6 +110,9 @@ def _crc_table2() -> list[int]:
 
 # Built at import (about 5 ms), not on first use: a first packet must not stall a real-time loop.
 _CRC_TABLE2 = _crc_table2()
+#: Precompiled big-endian word unpackers for packets up to 256 bytes (crc16 reads two bytes a step).
+_WORDS_MAX = 256
+_WORDS = [struct.Struct(f">{k}H") for k in range(_WORDS_MAX // 2)]
 
 
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
@@ -127,17 +130,13 @@ def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     int
         The CRC, 0..65535; it goes on the wire low byte first.
     """
-    table = _CRC_TABLE
     n = len(data)
-    if n < 16:
-        for b in data:
-            crc = ((crc << 8) ^ table[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
-        return crc
     t2 = _CRC_TABLE2
-    for w in struct.unpack_from(f">{n // 2}H", data):
+    words = _WORDS[n >> 1] if n < _WORDS_MAX else struct.Struct(f">{n >> 1}H")
+    for w in words.unpack_from(data):
         crc = t2[crc ^ w]
     if n & 1:
-        crc = ((crc << 8) ^ table[((crc >> 8) ^ data[n - 1]) & 0xFF]) & 0xFFFF
+        crc = ((crc << 8) ^ _CRC_TABLE[((crc >> 8) ^ data[n - 1]) & 0xFF]) & 0xFFFF
     return crc
 
 
@@ -199,10 +198,15 @@ def unstuff(body: bytes | bytearray) -> bytes:
 
 def _frame(dxl_id: int, body: bytes) -> bytes:
     length = len(body) + 2
-    head = HEADER + bytes((dxl_id & 0xFF, length & 0xFF, length >> 8))
-    packet = head + body
+    packet = bytearray(HEADER)
+    packet.append(dxl_id & 0xFF)
+    packet.append(length & 0xFF)
+    packet.append(length >> 8)
+    packet += body
     crc = crc16(packet)
-    return packet + bytes((crc & 0xFF, crc >> 8))
+    packet.append(crc & 0xFF)
+    packet.append(crc >> 8)
+    return bytes(packet)
 
 
 def encode_instruction(dxl_id: int, instruction: int, params: bytes | bytearray | Sequence[int] = b"") -> bytes:
@@ -222,7 +226,9 @@ def encode_instruction(dxl_id: int, instruction: int, params: bytes | bytearray 
     bytes
         Header to CRC, ready to write to the port.
     """
-    return _frame(dxl_id, stuff(bytes((instruction,)) + bytes(params)))
+    body = bytearray((instruction,))
+    body += params if isinstance(params, (bytes, bytearray, memoryview)) else bytes(params)
+    return _frame(dxl_id, stuff(body) if b"\xff\xff\xfd" in body else body)
 
 
 def encode_status(dxl_id: int, error: int, params: bytes | bytearray = b"") -> bytes:
@@ -337,17 +343,26 @@ class PacketReader:
 
     def feed(self, data: bytes | bytearray) -> list[Packet]:
         """Add received bytes; return the complete, valid packets they finish, in order."""
-        if not self._buf and len(data) >= 10 and data[:4] == HEADER and data[5] | (data[6] << 8) == len(data) - 7:
+        n = len(data)
+        if n >= 10 and not self._buf and data[5] | (data[6] << 8) == n - 7 and data[:4] == HEADER:
             # The common case: exactly one whole packet.
             raw = bytes(data)
-            body = raw[7:-2]
-            if _crc_ok(raw) and (raw[7] != STATUS or len(raw) >= 11) and not (self._unstuff and _false_header(body) >= 0):
-                if self._unstuff and b"\xff\xff\xfd\xfd" in body:
-                    body = unstuff(body)
-                self.stats.packets += 1
-                if body[0] == STATUS:
-                    return [Packet(raw[4], STATUS, body[2:], body[1], raw)]
-                return [Packet(raw[4], body[0], body[1:], None, raw)]
+            inst = raw[7]
+            if _crc_ok(raw) and (inst != STATUS or n >= 11):
+                if not self._unstuff:
+                    self.stats.packets += 1
+                    if inst == STATUS:
+                        return [Packet(raw[4], STATUS, raw[9:-2], raw[8], raw)]
+                    return [Packet(raw[4], inst, raw[8:-2], None, raw)]
+                body = raw[7:-2]
+                if b"\xff\xff\xfd" in body:
+                    # Stuffed data, or an unstuffed header inside (a cut packet): the slow path decides.
+                    body = unstuff(body) if _false_header(body) < 0 else None
+                if body is not None:
+                    self.stats.packets += 1
+                    if inst == STATUS:
+                        return [Packet(raw[4], STATUS, body[2:], body[1], raw)]
+                    return [Packet(raw[4], inst, body[1:], None, raw)]
         buf = self._buf
         buf += data
         out: list[Packet] = []

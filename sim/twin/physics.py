@@ -70,8 +70,9 @@ class Plant:
         self.steps = 0
         model.actuator_ctrllimited[:] = 0
         # The rig touches nothing: its hard stops are joint limits, its self-contacts excluded.
-        # Skipping collision detection saves a fifth of each step.
-        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        # Skipping collision detection saves a fifth of each step.  The two joints form one
+        # island, so island discovery is pure cost too (the result is bit-identical without it).
+        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_ISLAND
         for ch in channels:
             jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ch.joint)
             aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, ch.actuator)
@@ -85,6 +86,8 @@ class Plant:
         # MjData's arrays are fixed views; fetching them once saves a wrapper call per access.
         self._qpos, self._qvel = self.data.qpos, self.data.qvel
         self._force, self._ctrl = self.data.actuator_force, self.data.ctrl
+        self._damping = [float(model.dof_damping[ch.dof]) for ch in channels]
+        self._chans = [(ch, ch.servo, ch.act, ch.zero_offset, ch.direction) for ch in channels]
 
     @property
     def time(self) -> float:
@@ -105,6 +108,15 @@ class Plant:
             s * float(self._force[ch.act]),
             float(self.model.dof_damping[ch.dof]),
         )
+
+    def states(self) -> list[tuple[float, float, float, float]]:
+        """:meth:`state` of every channel, in order (one read of each MuJoCo array)."""
+        qpos, qvel, force = self._qpos.tolist(), self._qvel.tolist(), self._force.tolist()
+        return [
+            (ch.direction * qpos[ch.qpos] + ch.zero_offset, ch.direction * qvel[ch.dof],
+             ch.direction * force[ch.act], damping)
+            for ch, damping in zip(self.channels, self._damping)
+        ]
 
     def drive_force(self, ch: Channel) -> float:
         """The actuator's force on the shaft (N·m)."""
@@ -147,7 +159,7 @@ class Plant:
         ctrl = self._ctrl
         step = mujoco.mj_step
         position = Drive.POSITION
-        chans = [(ch, ch.servo, ch.act, ch.zero_offset, ch.direction) for ch in self.channels]
+        chans = self._chans
         k = self.steps
         end = k + n
         while k < end:

@@ -22,7 +22,7 @@ costs the same at any step size.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 __all__ = ["STEP", "RECTANGULAR", "TRIANGULAR", "TRAPEZOIDAL", "Segment", "MotionProfile", "plan_profile"]
 
@@ -30,8 +30,7 @@ __all__ = ["STEP", "RECTANGULAR", "TRIANGULAR", "TRAPEZOIDAL", "Segment", "Motio
 STEP, RECTANGULAR, TRIANGULAR, TRAPEZOIDAL = 0, 1, 2, 3
 
 
-@dataclass(frozen=True)
-class Segment:
+class Segment(NamedTuple):
     """Constant acceleration from ``t0``: p(t) = p0 + v0·τ + a·τ²/2 with τ = t − t0."""
 
     t0: float
@@ -40,8 +39,7 @@ class Segment:
     a: float
 
 
-@dataclass(frozen=True)
-class MotionProfile:
+class MotionProfile(NamedTuple):
     """A planned move: piecewise-constant acceleration segments ending at rest at `goal`.
 
     Attributes

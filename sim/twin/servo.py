@@ -116,6 +116,12 @@ class Servo:
                   "Present Position", "Velocity Trajectory", "Position Trajectory")
         addresses = [profile.register(n).address if profile.has(n) else -1 for n in layout]
         self._block = struct.Struct("<HBBhhiiii") if addresses == [120, 122, 123, 124, 126, 128, 132, 136, 140] else None
+        goal = profile.register("Goal Position")
+        # The streaming write takes a shortcut only for the register it knows: 4 bytes of RAM, signed, writable.
+        plain = goal.size == 4 and goal.signed and goal.writable and not goal.eeprom
+        self._goal_address = goal.address if plain else -1
+        self._goal_range = (-(1 << 31) if goal.minimum is None else goal.minimum,
+                            (1 << 31) - 1 if goal.maximum is None else goal.maximum)
         self._boot(0.0, q=0.0)
         self._static_registers()
 
@@ -297,10 +303,10 @@ class Servo:
         if not self.powered:
             return
         p = self.profile
-        tab = self.table
         s = self._sign
-        on = self.drive != Drive.OFF
-        present = round(self._present_from_q(q))
+        drive = self.drive
+        on = drive != Drive.OFF
+        present = round(s * q * _PULSES_PER_RAD + self._base)
         velocity = round(s * qd / p.velocity_unit)
         frac = (force - damping * qd) / p.stall_torque_nm if on else 0.0
         if self._has_current:
@@ -309,7 +315,7 @@ class Servo:
             load = max(-1000, min(1000, round(s * frac * 1000)))
         pwm = round(s * force / p.stall_torque_nm * 885) if on else 0
         tick = int((t - self.boot_time) * 1000) % 32768
-        positional = self.drive == Drive.POSITION
+        positional = drive == Drive.POSITION
         m = self.motion
         ongoing = positional and t < m.end
         if ongoing:
@@ -327,6 +333,7 @@ class Servo:
             status |= 0x02
         elif positional and abs(m.goal - present) <= IN_POSITION_PULSES:
             status |= 0x01
+        tab = self.table
         if self._block is not None:
             self._block.pack_into(tab.mem, 120, tick, moving, status, pwm, load, velocity, present, traj_v, traj_p)
             return
@@ -472,10 +479,28 @@ class Servo:
 
     def write(self, address: int, data: bytes, t: float, q: float | None = None) -> int:
         """Check and perform a write at time `t` (joint angle `q`); return the error number."""
+        if address == self._goal_address and len(data) == 4:
+            return self._write_goal_position(data, t)
         result = self.check_write(address, data)
         if result.error:
             return result.error
         self.commit(result, t, q)
+        return ErrorNumber.OK
+
+    def _write_goal_position(self, data: bytes, t: float) -> int:
+        """The streaming write, Goal Position alone: :meth:`check_write` then :meth:`commit`,
+        specialised (the same checks in the same order; ``tests/test_twin_servo.py`` compares them)."""
+        self._cached()
+        value = int.from_bytes(data, "little", signed=True)
+        lo, hi = self._goal_range
+        if value < lo or value > hi or self._c_watchdog & 0xFF == 0xFF:
+            return ErrorNumber.DATA_RANGE
+        if self._c_mode == "position" and not self._c_limits[0] <= value <= self._c_limits[1]:
+            return ErrorNumber.DATA_LIMIT
+        a = self._goal_address
+        self.table.mem[a : a + 4] = data
+        if self.drive == Drive.POSITION:
+            self._new_goal(t, value)
         return ErrorNumber.OK
 
     def commit(self, result, t: float, q: float | None) -> None:
@@ -515,12 +540,19 @@ class Servo:
         if self.drive == Drive.CURRENT and "Goal Current" in names and self.profile.current_unit:
             self._open_loop = self._sign * tab.get("Goal Current") * self.profile.current_unit
 
-    def _new_goal(self, t: float) -> None:
-        tab = self.table
+    def _new_goal(self, t: float, goal: int | None = None) -> None:
+        """Plan the move to Goal Position (`goal` when the caller has it) from the profile's state at `t`."""
         self._cached()
-        p, v = self.motion.at(t)
-        goal = float(tab.get("Goal Position"))
         pv, pa = self._c_profile
+        if goal is None:
+            goal = self.table.get("Goal Position")
+        if pv == 0 and not self._c_drive_mode & 0x04:
+            # Profile Velocity 0: a step to the goal (plan_profile's first case, without its call).
+            self.motion = MotionProfile(t, t, float(goal), STEP, ())
+            self._hold_q = self._q_from_present(goal)
+            return
+        p, v = self.motion.at(t)
+        goal = float(goal)
         unit_v = self.profile.velocity_unit * _PULSES_PER_RAD  # pulses/s per unit
         unit_a = self.profile.acceleration_unit * _PULSES_PER_RAD
         if self._c_drive_mode & 0x04:

@@ -32,10 +32,13 @@ import numpy as np
 
 from rigctl.protocol import (
     BROADCAST_ID,
+    HEADER,
+    STATUS,
     ErrorNumber,
     Instruction,
     Packet,
     PacketReader,
+    crc16,
     encode_fast_status,
     encode_status,
 )
@@ -185,9 +188,8 @@ class Twin:
         if self._sensed_step == self.plant.steps:
             return
         t = self.now
-        for ch in self.plant.channels:
-            q, qd, force, damping = self.plant.state(ch)
-            ch.servo.sense(t, q, qd, force, damping)
+        for ch, state in zip(self.plant.channels, self.plant.states()):
+            ch.servo.sense(t, *state)
         self._sensed_step = self.plant.steps
 
     def _q(self, servo: Servo) -> float:
@@ -405,6 +407,8 @@ class Twin:
         address, length = _u16(p, 0), _u16(p, 2)
         by_id = {s.id: s for s in servos}
         fast = pkt.instruction == Instruction.FAST_SYNC_READ
+        if fast:
+            return self._fast_sync_read(address, length, p, by_id, t, bus_free)
         segments = []
         first: Servo | None = None
         missing = False
@@ -424,6 +428,37 @@ class Twin:
         if fast and first is not None:
             bus_free = self._fast_reply(first, segments, 1 + (len(p) - 4) * (length + 4), t, bus_free)
         return bus_free
+
+    def _fast_sync_read(self, address: int, length: int, p: bytes, by_id: dict, t: float, bus_free: float) -> float:
+        """Fast Sync Read: one status packet, each listed servo appending its segment and the
+        running CRC.  Built in place (the streaming read; ``_fast_reply`` is the general case)."""
+        full_length = 1 + (len(p) - 4) * (length + 4)
+        out = bytearray(HEADER)
+        out += bytes((BROADCAST_ID, full_length & 0xFF, full_length >> 8, STATUS))
+        crc = 0
+        done = 0
+        first: Servo | None = None
+        cut = False
+        for sid in p[4:]:
+            s = by_id.get(sid)
+            if s is None or not s.fast_sync_read:
+                cut = True  # the chain breaks here: the servos after it never append
+                continue
+            s.touch(t)
+            if cut:
+                continue
+            err, data = s.read(address, length)
+            out.append(s.error_byte(err))
+            out.append(sid)
+            out += data if not err else bytes(length)
+            crc = crc16(memoryview(out)[done:], crc)
+            out.append(crc & 0xFF)
+            out.append(crc >> 8)
+            done = len(out) - 2
+            first = first or s
+        if first is None or first.status_return_level == 0:
+            return bus_free
+        return self._send(bytes(out), first, t, bus_free)
 
     def _fast_reply(self, first: Servo, segments, full_length: int, t, bus_free):
         # If a servo in the chain is missing, the ones after it never append: the packet is cut
