@@ -42,6 +42,7 @@ def rigctl_cycles(path: str, baud: int) -> tuple[float, float]:
         ids = [1, 2]
         for sid in ids:
             bus.ping(sid)
+            bus.set_return_delay(sid, 0.0)  # as rigctl.stream does before streaming
         goals = np.zeros(2)
         for _ in range(100):
             bus.sync_write_positions(ids, goals)

@@ -261,3 +261,72 @@ def test_bulk_read_of_different_registers(bus):
     values = bus.bulk_read_raw([(1, "Present Position"), (2, "Model Number")])
     assert values[(2, "Model Number")] == 1020
     assert abs(values[(1, "Present Position")] - bus.read_raw(1, "Present Position")) <= 2  # the head is at rest
+
+
+@pytest.fixture
+def pty_twin():
+    """A twin served on a pseudo-terminal from a thread of this process (so the test can unplug servos)."""
+    from rigctl.sim.twin.pty import PtyServer
+
+    twin = Twin(return_delay=0)
+    server = PtyServer(twin)
+    thread = server.start()
+    yield twin, server.path
+    server.stop()
+    thread.join(5)
+
+
+def test_streaming_reads_over_a_pty_wait_for_the_reply_when_it_is_due(pty_twin):
+    # The streaming read sleeps until just before the reply is due (from the Return Delay Time
+    # the bus knows), polls, and falls back to blocking: with the delay unknown (the profile's
+    # 500 µs assumed), known (0) and with a servo gone (the poll gives up, the read times out).
+    twin, path = pty_twin
+    with Bus(path) as bus:
+        for sid in (1, 2):
+            bus.torque(sid, True)
+        bus.sync_write_positions([1, 2], np.array([0.2, -0.1]))
+        assert bus.sync_read_positions([1, 2]).position.shape == (2,)
+        for sid in (1, 2):
+            bus.torque(sid, False)
+            bus.set_return_delay(sid, 0.0)
+            bus.torque(sid, True)
+        bus.sync_write_positions([1, 2], np.array([0.2, -0.1]))
+        bus.sleep(0.5)
+        for _ in range(20):
+            state = bus.sync_read_positions([1, 2])
+        assert np.allclose(state.position, [0.2, -0.1], atol=3 * TICK)
+        twin.unplug(2)
+        with pytest.raises(NoResponseError, match="servo 2"):
+            bus.sync_read_positions([1, 2])
+
+
+def test_the_pty_timing_model_keeps_packets_on_one_wire():
+    # Two packets written back to back share one wire: the reply to the second cannot come
+    # before all three packets' wire time (the twin once let them overlap, which let a stock
+    # SDK host beat the wire-time ceiling).  At 57 600 bit/s: 24 + 16 + 24 bytes = 11.1 ms; with
+    # the overlap it was 6.9 ms.
+    import time
+
+    from rigctl.sim.twin.pty import PtyServer
+
+    server = PtyServer(Twin(baud=57600, return_delay=0))
+    thread = server.start()
+    try:
+        port = sdk.PortHandler(server.path)
+        assert port.openPort() and port.setBaudRate(57600)
+        ph = sdk.PacketHandler(2.0)
+        gsw = sdk.GroupSyncWrite(port, ph, 116, 4)
+        for sid in (1, 2):
+            gsw.addParam(sid, [0, 8, 0, 0])
+        gsr = sdk.GroupSyncRead(port, ph, 132, 4)
+        gsr.addParam(1)
+        gsr.addParam(2)
+        start = time.monotonic()
+        assert gsw.txPacket() == sdk.COMM_SUCCESS
+        time.sleep(0.002)  # the twin reads the Sync Write alone; it is still on the wire (4.2 ms)
+        assert gsr.fastSyncRead() == sdk.COMM_SUCCESS
+        assert time.monotonic() - start >= 64 * 10 / 57600
+        port.closePort()
+    finally:
+        server.stop()
+        thread.join(5)

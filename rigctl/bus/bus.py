@@ -14,6 +14,7 @@ what to do; several timeouts in a row mean the bus is gone.
 from __future__ import annotations
 
 import errno
+import math
 import threading
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -109,16 +110,23 @@ class JointState:
         return tuple(i for i, e in zip(self.ids, self.errors) if e & ALERT_BIT)
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Stream:
-    """What the streaming primitives need for one set of IDs, computed once."""
+    """What the streaming primitives need for one set of IDs, computed once.
+
+    Plain Python floats, not arrays: for the handful of servos on a bus, per-servo arithmetic in
+    Python costs less than numpy's per-call overhead (this runs every cycle).
+    """
 
     ids: tuple[int, ...]
     profiles: tuple[Profile, ...]
     fast: bool
-    zero: np.ndarray
-    per_rad: np.ndarray
-    writer: GroupSyncWrite
+    goal_address: int
+    zero: tuple[float, ...]  # pulses at the centre
+    per_rad: tuple[float, ...]  # pulses per radian
+    rad_per_pulse: tuple[float, ...]
+    velocity_unit: tuple[float, ...]  # rad/s per velocity unit
+    current_unit: tuple[float, ...]  # A (or fraction of stall load) per unit
 
 
 class Bus:
@@ -152,6 +160,9 @@ class Bus:
         self._ph = FixedPacketHandler()
         self._servos: dict[int, ServoInfo] = {}
         self._streams: dict[tuple[int, ...], _Stream] = {}
+        #: Return Delay Time (s) of servos whose register this bus has read or written; the
+        #: streaming read uses it to know when a reply is due.
+        self._return_delay: dict[int, float] = {}
         self._silent: dict[int, int] = {}
         self._timeouts = 0
         self._port = URLPortHandler(self.url, latency=latency)
@@ -353,7 +364,21 @@ class Bus:
         if err & 0x7F or (check_alert and err & ALERT_BIT):
             self._status(err, dxl_id, f"a read of {name}")
         value = int.from_bytes(bytes(data), "little")
-        return int(to_signed(value, reg.size)) if reg.signed else value
+        value = int(to_signed(value, reg.size)) if reg.signed else value
+        self._note_register(dxl_id, name, value)
+        return value
+
+    def _note_register(self, dxl_id: int, name: str, value: int) -> None:
+        if name == "Return Delay Time":
+            self._return_delay[dxl_id] = value * self.profile(dxl_id).return_delay_unit
+
+    def _reply_delay(self, dxl_id: int) -> float:
+        """The Return Delay Time (s) servo `dxl_id` is known to have, else the profile's default."""
+        known = self._return_delay.get(dxl_id)
+        if known is not None:
+            return known
+        profile = self.profile(dxl_id)
+        return (profile.register("Return Delay Time").default or 0) * profile.return_delay_unit
 
     def write_raw(self, dxl_id: int, name: str, value: int) -> None:
         """Write a register's raw value; the servo's refusal raises :class:`ServoStatusError`."""
@@ -365,6 +390,7 @@ class Bus:
         # A latched hardware error does not stop a write (torque off, reboot preparations);
         # reads and the streaming primitives surface it.
         self._status(err, dxl_id, f"{name} = {value}", alert=False)
+        self._note_register(dxl_id, name, value)
 
     def read(self, dxl_id: int, name: str) -> float | int:
         """A register in SI units (rad, rad/s, A, V, s, °C) or as an integer where it has no unit."""
@@ -443,13 +469,19 @@ class Bus:
         stream = self._streams.get(ids)
         if stream is None:
             profiles = tuple(self.profile(i) for i in ids)
+            goal_addresses = {p.address("Goal Position") for p in profiles}
+            if len(goal_addresses) != 1:
+                raise ValueError(f"servos {ids} keep Goal Position at different addresses; one Sync Write cannot reach them all")
             stream = _Stream(
                 ids=ids,
                 profiles=profiles,
                 fast=all(self.servo(i).fast_sync_read for i in ids),
-                zero=np.array([p.zero_pulse for p in profiles], dtype=np.float64),
-                per_rad=np.array([p.resolution / (2 * np.pi) for p in profiles]),
-                writer=GroupSyncWrite(self._port, self._ph, profiles[0].address("Goal Position"), 4),
+                goal_address=goal_addresses.pop(),
+                zero=tuple(float(p.zero_pulse) for p in profiles),
+                per_rad=tuple(p.resolution / (2 * np.pi) for p in profiles),
+                rad_per_pulse=tuple(2 * np.pi / p.resolution for p in profiles),
+                velocity_unit=tuple(float(p.velocity_unit) for p in profiles),
+                current_unit=tuple(float(p.current_unit if p.current_unit else p.load_unit) for p in profiles),
             )
             self._streams[ids] = stream
         return stream
@@ -460,16 +492,19 @@ class Bus:
         positions = np.asarray(positions, dtype=np.float64)
         if positions.shape != (len(ids),):
             raise ValueError(f"positions has shape {positions.shape}, expected ({len(ids)},)")
-        if not np.all(np.isfinite(positions)):
-            raise ValueError("goal positions must be finite")
         stream = self._stream(ids)
-        pulses = np.rint(positions * stream.per_rad + stream.zero).astype(np.int64)
+        param: list[int] = []
+        for dxl_id, x, per_rad, zero in zip(ids, positions.tolist(), stream.per_rad, stream.zero):
+            if not math.isfinite(x):
+                raise ValueError("goal positions must be finite")
+            pulses = round(x * per_rad + zero)  # half to even, as np.rint
+            if not -(1 << 31) <= pulses < (1 << 31):
+                raise ValueError(f"goal position {x} rad of servo {dxl_id} does not fit Goal Position")
+            param.append(dxl_id)
+            param += pulses.to_bytes(4, "little", signed=True)
         with self._lock:
-            gsw = stream.writer
-            gsw.clearParam()
-            for dxl_id, value in zip(ids, pulses.tolist()):
-                gsw.addParam(dxl_id, list(value.to_bytes(4, "little", signed=True)))
-            comm = gsw.txPacket()
+            # The SDK's own sync write (GroupSyncWrite only assembles this list, at a cost per cycle).
+            comm = self._ph.syncWriteTxOnly(self._port, stream.goal_address, 4, param, len(param))
             if comm != COMM_SUCCESS:
                 raise BusError(f"{self.name}: sync write failed: {self._ph.getTxRxResult(comm)}")
 
@@ -487,20 +522,23 @@ class Bus:
         with self._lock:
             read = self._fast_sync_read if stream.fast else self._sync_read
             segments = read(ids, start, length)
-        n = len(ids)
-        pos = np.empty(n)
-        vel = np.empty(n) if (velocity or current) else None
-        cur = np.empty(n) if current else None
-        errs = np.empty(n, dtype=np.uint8)
-        for k, (p, (err, data)) in enumerate(zip(stream.profiles, segments)):
-            errs[k] = err
-            pos[k] = (int.from_bytes(data[-4:], "little", signed=True) - p.zero_pulse) * (2 * np.pi / p.resolution)
-            if vel is not None:
-                vel[k] = int.from_bytes(data[-8:-4], "little", signed=True) * p.velocity_unit
-            if cur is not None:
-                raw = int.from_bytes(data[:2], "little", signed=True)
-                cur[k] = raw * (p.current_unit if p.current_unit else p.load_unit)
-        return JointState(ids, pos, vel if velocity else None, cur, errs)
+        pos, vel, cur, errs = [], [], [], []
+        for (err, data), rad_per_pulse, zero, v_unit, c_unit in zip(
+            segments, stream.rad_per_pulse, stream.zero, stream.velocity_unit, stream.current_unit
+        ):
+            errs.append(err)
+            pos.append((int.from_bytes(data[-4:], "little", signed=True) - zero) * rad_per_pulse)
+            if velocity or current:
+                vel.append(int.from_bytes(data[-8:-4], "little", signed=True) * v_unit)
+            if current:
+                cur.append(int.from_bytes(data[:2], "little", signed=True) * c_unit)
+        return JointState(
+            ids,
+            np.array(pos),
+            np.array(vel) if velocity else None,
+            np.array(cur) if current else None,
+            np.array(errs, dtype=np.uint8),
+        )
 
     def _sync_read(self, ids, start, length):
         comm = self._ph.syncReadTx(self._port, start, length, list(ids), len(ids), False)
@@ -524,7 +562,7 @@ class Bus:
         comm = self._ph.syncReadTx(self._port, start, length, list(ids), len(ids), True)
         if comm != COMM_SUCCESS:
             raise BusError(f"{self.name}: fast sync read failed: {self._ph.getTxRxResult(comm)}")
-        rx, comm = self._read_exactly(8 + len(ids) * (length + 4))
+        rx, comm = self._read_exactly(8 + len(ids) * (length + 4), self._reply_delay(ids[0]))
         # Parse the segments ourselves (the SDK's fastSyncRead raises IndexError on a short reply
         # and drops the error bytes): ERR ID DATA CRC per servo, each CRC the running one.
         segments = []
@@ -550,18 +588,18 @@ class Bus:
             self._no_reply(ids, missing, "fast sync read", chain=True)
         return segments
 
-    def _read_exactly(self, n: int) -> tuple[bytes, int]:
+    def _read_exactly(self, n: int, reply_delay: float = 0.0) -> tuple[bytes, int]:
         """Read one n-byte unstuffed status packet (a Fast Sync Read reply) within the packet timeout.
 
-        One blocking read for the whole packet instead of the SDK's minimum-then-rest loop (two
-        wake-ups per reply).  Returns the bytes from the header on, and COMM_SUCCESS or
-        COMM_RX_TIMEOUT when fewer came.
+        First :meth:`URLPortHandler.read_when_due` (sleep until just before the reply is due, then
+        poll), then blocking reads for whatever is missing — one wake-up per reply instead of the
+        SDK's minimum-then-rest loop.  `reply_delay` is the answering servo's Return Delay Time
+        (s).  Returns the bytes from the header on, and COMM_SUCCESS or COMM_RX_TIMEOUT when fewer came.
         """
         port = self._port
-        buf = bytearray()
+        buf = bytearray(port.read_when_due(n, reply_delay))
         try:
             while True:
-                buf += bytes(port.readPort(n - len(buf)))
                 start = buf.find(b"\xff\xff\xfd\x00")
                 if start > 0:
                     del buf[:start]
@@ -569,6 +607,7 @@ class Bus:
                     return bytes(buf[:n]), COMM_SUCCESS
                 if port.isPacketTimeout():
                     return bytes(buf if start >= 0 else b""), COMM_RX_TIMEOUT
+                buf += bytes(port.readPort(n - len(buf)))
         finally:
             port.is_using = False
 

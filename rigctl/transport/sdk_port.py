@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import os
 import re
+import select
+import time
 
 import serial
 from dynamixel_sdk import PortHandler
@@ -32,6 +34,10 @@ __all__ = ["URLPortHandler", "POLL_S", "adapter_latency"]
 
 #: Virtual time one poll of the SDK's receive loop costs on a rigsim:// port (s).
 POLL_S = 1e-4
+#: Reads of a streaming reply poll from this long (s) before it is due (see ``read_when_due``) ...
+POLL_EARLY = 150e-6
+#: ... until this long after (then they block in the OS as usual).
+POLL_LATE = 200e-6
 #: Latency assumed for adapters whose latency timer cannot be read (FTDI default), s.
 DEFAULT_LATENCY = 0.016
 
@@ -73,6 +79,8 @@ class URLPortHandler(PortHandler):
         register()
         super().__init__(port_name)
         self.latency = adapter_latency(port_name) if latency is None else float(latency)
+        #: When the last byte written so far leaves the adapter (``time.monotonic``), by wire time.
+        self.tx_end = 0.0
 
     @property
     def virtual(self) -> bool:
@@ -108,6 +116,58 @@ class URLPortHandler(PortHandler):
             wanted = round(msec / 1000.0, 4)
             if self.ser.timeout != wanted:
                 self.ser.timeout = wanted
+
+    def writePort(self, packet):  # noqa: N802 - the SDK's name
+        # pyserial's POSIX write() follows every os.write with a select() until the port is
+        # writable again, even when everything was written: a second system call and about 8 µs
+        # per packet on a streaming loop.  Write to the descriptor directly and fall back to
+        # pyserial only for what the kernel did not take at once (or for non-POSIX ports).
+        data = bytes(packet)
+        fd = getattr(self.ser, "fd", None)
+        if type(self.ser) is not serial.Serial or fd is None or not self.ser.is_open:
+            return self.ser.write(data)
+        try:
+            n = os.write(fd, data)
+        except BlockingIOError:
+            n = 0
+        except OSError as exc:
+            raise serial.SerialException(f"write failed: {exc}") from exc
+        if n < len(data):
+            n += self.ser.write(data[n:])
+        self.tx_end = max(time.monotonic(), self.tx_end) + len(data) * self.tx_time_per_byte / 1000.0
+        return n
+
+    def read_when_due(self, n: int, reply_delay: float = 0.0) -> bytes:
+        """Wait for an `n`-byte reply to the packets written so far; return what came (maybe less).
+
+        The reply's last byte is due `reply_delay` s (the servo's Return Delay Time) plus its wire
+        time after :attr:`tx_end`.  Sleeping in the OS until then wakes the process tens of µs
+        late — a fifth of a 1 Mbps cycle — so this sleeps until :data:`POLL_EARLY` before the
+        reply is due and then polls the descriptor, for at most :data:`POLL_LATE` past the due
+        time (CPU is spent only around the expected arrival).  Returns b"" at once where polling
+        does not apply (a URL port, a port not open); the caller then reads as usual.
+        """
+        fd = getattr(self.ser, "fd", None)
+        if type(self.ser) is not serial.Serial or fd is None or not self.ser.is_open:
+            return b""
+        due = self.tx_end + reply_delay + n * self.tx_time_per_byte / 1000.0
+        early = due - POLL_EARLY - time.monotonic()
+        if early > 0:
+            select.select([fd], [], [], early)  # returns as soon as bytes come
+        buf = bytearray()
+        give_up = due + POLL_LATE
+        while len(buf) < n:
+            try:
+                chunk = os.read(fd, n - len(buf))
+            except BlockingIOError:
+                chunk = b""
+            except OSError as exc:
+                raise serial.SerialException(f"read failed: {exc}") from exc
+            if chunk:
+                buf += chunk
+            elif time.monotonic() > give_up:
+                break
+        return bytes(buf)
 
     def readPort(self, length):  # noqa: N802 - the SDK's name
         return list(self.ser.read(length))

@@ -6,10 +6,18 @@ adapter.  Twin time follows the wall clock (``time.monotonic``).  The host's bau
 from the terminal settings the host made (``tcgetattr``), so a host at the wrong rate gets the
 silence a real servo gives.  The server keeps its own slave descriptor open so that the host may
 close and reopen the port.
+
+Timing over a pty: the bytes of a write arrive at once, so the loop stamps their arrival as the
+moment it reads them plus their wire time, counted from when the bytes ahead of them have gone
+(one wire).  An idle process wakes tens of µs after its timer or its data — time the model would
+count as wire time — so the loop sleeps until just before a reply is due and watches the clock for
+the rest (:data:`SPIN`), and polls for the host's next packet for a while after each reply
+(:data:`LISTEN`) instead of sleeping.  Both cost CPU only around replies.
 """
 
 from __future__ import annotations
 
+import ctypes
 import errno
 import os
 import select
@@ -27,11 +35,28 @@ __all__ = ["PtyServer", "REALTIME_INTERBYTE_TIMEOUT"]
 REALTIME_INTERBYTE_TIMEOUT = 0.05
 #: Longest the loop sleeps without stepping the physics (s).
 TICK = 0.002
+#: How early (s) the loop wakes before a reply is due, to send it on time by watching the clock.
+SPIN = 60e-6
+#: How long (s) after a reply the loop polls for the host's next packet instead of sleeping: an
+#: idle process wakes tens of µs after the bytes arrive, which the timing model would count as
+#: wire time.  A servo listens all the time; this costs CPU only right after replies.
+LISTEN = 0.4e-3
 
 _SPEEDS = {getattr(termios, f"B{b}"): b for b in (
     9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
     1000000, 1152000, 1500000, 2000000, 2500000, 3000000, 3500000, 4000000,
 ) if hasattr(termios, f"B{b}")}
+
+
+def _tight_timers() -> None:
+    """Ask Linux for 1 µs of timer slack on the calling thread instead of the default 50 µs, so
+    that ``select`` wakes the loop when a reply is due rather than up to 50 µs later (a real servo
+    answers on time).  Elsewhere, or if refused, nothing changes."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, nanoseconds
+    except (OSError, AttributeError):
+        pass
 
 
 class PtyServer:
@@ -61,6 +86,8 @@ class PtyServer:
             os.symlink(self.path, link)
         self._stop = threading.Event()
         self._t0 = time.monotonic() - twin.now
+        self._rx_end = 0.0  # when the last byte received so far reached the servos (twin time)
+        self._listen_until = -1.0
         self.closed = False
 
     def now(self) -> float:
@@ -82,16 +109,24 @@ class PtyServer:
     def serve(self) -> None:
         """Run until :meth:`stop` or the twin's port closes; then close the pty."""
         twin = self.twin
+        _tight_timers()
         try:
             while not self._stop.is_set():
                 now = self.now()
                 nxt = twin.next_reply_time()
-                wait = TICK if nxt is None else min(TICK, max(nxt - now, 0.0))
+                wait = TICK if nxt is None else min(TICK, max(nxt - now - SPIN, 0.0))
+                if now < self._listen_until:
+                    wait = 0.0  # listening closely: a streaming host writes again soon after a reply
                 try:
                     ready, _, _ = select.select([self.master], [], [], wait)
                 except InterruptedError:
                     continue
                 now = self.now()
+                if not ready and nxt is not None and now < nxt <= now + SPIN:
+                    # The OS wakes a sleeper tens of µs late; a servo answers on time.  Wait out
+                    # the last few µs on the clock (nothing else is due meanwhile).
+                    while now < nxt:
+                        now = self.now()
                 if ready:
                     try:
                         data = os.read(self.master, 4096)
@@ -102,16 +137,21 @@ class PtyServer:
                             raise
                     if data:
                         # The bytes are here at once over a pty; on a wire their last byte would
-                        # arrive a wire time after the first (the timing model's charge).
+                        # arrive a wire time after the first (the timing model's charge), and
+                        # not before the bytes sent ahead of them have gone (one wire, serial).
                         if twin.timing:
-                            now += len(data) * 10.0 / twin.baud
+                            now = max(now, self._rx_end) + len(data) * 10.0 / twin.baud
+                            self._rx_end = now
                         twin.write(data, now, host_baud=self.host_baud())
-                twin.advance(now)
-                if twin.closed:
-                    break
+                # Replies first: their bytes are fixed when queued, and the physics can catch up
+                # after the host has them (a servo's reply does not wait for its control loop).
                 out = twin.read(now)
                 if out:
                     self._send(out)
+                    self._listen_until = self.now() + LISTEN
+                twin.advance(now)
+                if twin.closed:
+                    break
         finally:
             self.close()
 
