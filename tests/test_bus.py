@@ -330,3 +330,20 @@ def test_the_pty_timing_model_keeps_packets_on_one_wire():
     finally:
         server.stop()
         thread.join(5)
+
+
+def test_the_sdks_group_sync_write_through_the_fixed_handler_arrives_intact():
+    # FixedPacketHandler.syncWriteTxOnly builds the packet itself (stuffed), for GroupSyncWrite too.
+    twin = Twin()
+    port = URLPortHandler(register_twin(twin))
+    assert port.openPort() and port.setBaudRate(1_000_000)
+    ph = FixedPacketHandler()
+    assert ph.write1ByteTxRx(port, 1, 11, 4)[0] == sdk.COMM_SUCCESS  # extended position
+    for sid in (1, 2):
+        assert ph.write1ByteTxRx(port, sid, 64, 1)[0] == sdk.COMM_SUCCESS
+    gsw = sdk.GroupSyncWrite(port, ph, 116, 4)
+    gsw.addParam(1, list((-131073).to_bytes(4, "little", signed=True)))  # FF FF FD FF: stuffed
+    gsw.addParam(2, list((2100).to_bytes(4, "little")))
+    assert gsw.txPacket() == sdk.COMM_SUCCESS
+    assert ph.read4ByteTxRx(port, 1, 116)[0] == (-131073) & 0xFFFFFFFF
+    assert ph.read4ByteTxRx(port, 2, 116)[0] == 2100

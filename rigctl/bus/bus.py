@@ -489,7 +489,8 @@ class Bus:
     def sync_write_positions(self, ids: Sequence[int], positions: np.ndarray) -> None:
         """One Sync Write of Goal Position for `ids` from `positions` (rad, servo frame, shape (n,))."""
         ids = tuple(ids)
-        positions = np.asarray(positions, dtype=np.float64)
+        if type(positions) is not np.ndarray or positions.dtype != np.float64:
+            positions = np.asarray(positions, dtype=np.float64)
         if positions.shape != (len(ids),):
             raise ValueError(f"positions has shape {positions.shape}, expected ({len(ids)},)")
         stream = self._stream(ids)
@@ -566,22 +567,21 @@ class Bus:
         # Parse the segments ourselves (the SDK's fastSyncRead raises IndexError on a short reply
         # and drops the error bytes): ERR ID DATA CRC per servo, each CRC the running one.
         segments = []
-        i = 8
-        crc = crc16(rx[:8]) if len(rx) >= 8 else 0
-        for dxl_id in ids:
-            seg = rx[i : i + length + 2]
-            tail = rx[i + length + 2 : i + length + 4]
-            if len(seg) < length + 2 or len(tail) < 2:
+        step = length + 4
+        crc = 0
+        done = 0  # bytes of rx the running CRC has covered
+        for k, dxl_id in enumerate(ids):
+            end = 8 + k * step + length + 2  # this servo's ERR ID DATA ends here; its CRC follows
+            if len(rx) < end + 2:
                 break
-            crc = crc16(seg, crc)
-            if seg[1] != dxl_id or int.from_bytes(tail, "little") != crc:
+            crc = crc16(memoryview(rx)[done:end], crc)  # continues over the previous CRC bytes
+            if rx[end - length - 1] != dxl_id or rx[end] | (rx[end + 1] << 8) != crc:
                 raise CorruptReplyError(
                     f"{self.name}: fast sync read: servo {dxl_id}'s part of the reply is damaged",
                     hint="noise or a wrong baud rate; check the cable",
                 )
-            crc = crc16(tail, crc)
-            segments.append((seg[0], seg[2:]))
-            i += length + 4
+            done = end
+            segments.append((rx[end - length - 2], rx[end - length : end]))
         missing = list(ids[len(segments):])
         self._note_replies(ids, missing)
         if missing:

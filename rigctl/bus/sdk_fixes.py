@@ -13,6 +13,10 @@ The bus uses the official SDK for every transaction; where the SDK gets Protocol
   length field, come out wrong.  :meth:`FixedPacketHandler.removeStuffing` uses
   :func:`rigctl.protocol.unstuff`.
 
+One override is for speed, not correctness: :meth:`FixedPacketHandler.syncWriteTxOnly` builds the
+Sync Write as bytes at once (the SDK assembles a list, has ``txPacket`` rebuild it and flushes the
+input buffer for a packet nothing answers) — the streaming loop sends one every cycle.
+
 The other defects are avoided rather than patched, in :mod:`rigctl.bus.bus`: group reads drop each
 servo's error byte and fast sync read raises IndexError on a short reply (the bus does its own
 sync reads with the SDK's ``syncReadTx``/``readRx``/``rxPacket`` and checks every segment), the
@@ -22,7 +26,7 @@ FTDI default and reads busy-wait (:class:`rigctl.transport.sdk_port.URLPortHandl
 
 from __future__ import annotations
 
-from dynamixel_sdk import COMM_PORT_BUSY, COMM_SUCCESS, COMM_TX_ERROR, COMM_TX_FAIL
+from dynamixel_sdk import BROADCAST_ID, COMM_PORT_BUSY, COMM_SUCCESS, COMM_TX_ERROR, COMM_TX_FAIL, INST_SYNC_WRITE
 from dynamixel_sdk.protocol2_packet_handler import TXPACKET_MAX_LEN, Protocol2PacketHandler
 
 from ..protocol import encode_instruction, unstuff
@@ -51,6 +55,23 @@ class FixedPacketHandler(Protocol2PacketHandler):
             port.is_using = False
             return COMM_TX_FAIL
         return COMM_SUCCESS
+
+    def syncWriteTxOnly(self, port, start_address, data_length, param, param_length):  # noqa: N802
+        # Not a defect, a cost: the SDK assembles a list, fills in a header that txPacket then
+        # rebuilds, and calls txRxPacket only to learn that a broadcast has no reply.  The
+        # streaming loop sends one of these every cycle, so build the stuffed packet at once.
+        # No input flush either: nothing answers a Sync Write, and the next read flushes.
+        if port.is_using:
+            return COMM_PORT_BUSY
+        params = bytes((start_address & 0xFF, start_address >> 8, data_length & 0xFF, data_length >> 8))
+        packet = encode_instruction(BROADCAST_ID, INST_SYNC_WRITE, params + bytes(param[:param_length]))
+        if len(packet) > TXPACKET_MAX_LEN:
+            return COMM_TX_ERROR
+        port.is_using = True
+        try:
+            return COMM_SUCCESS if port.writePort(packet) == len(packet) else COMM_TX_FAIL
+        finally:
+            port.is_using = False
 
     def removeStuffing(self, packet):  # noqa: N802 - the SDK's name
         # Defect: Protocol2PacketHandler.removeStuffing reads bytes it has already overwritten.

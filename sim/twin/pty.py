@@ -9,10 +9,10 @@ close and reopen the port.
 
 Timing over a pty: the bytes of a write arrive at once, so the loop stamps their arrival as the
 moment it reads them plus their wire time, counted from when the bytes ahead of them have gone
-(one wire).  An idle process wakes tens of µs after its timer or its data — time the model would
-count as wire time — so the loop sleeps until just before a reply is due and watches the clock for
-the rest (:data:`SPIN`), and polls for the host's next packet for a while after each reply
-(:data:`LISTEN`) instead of sleeping.  Both cost CPU only around replies.
+(one wire).  A sleeping process wakes tens of µs after its timer, so the loop sleeps until just
+before a reply is due and watches the clock for the rest (:data:`SPIN`); that costs CPU only
+around replies.  (Polling for the host's next packet after each reply, instead of sleeping, was
+tried and measured no faster: the pty's own write path dominates.)
 """
 
 from __future__ import annotations
@@ -37,10 +37,6 @@ REALTIME_INTERBYTE_TIMEOUT = 0.05
 TICK = 0.002
 #: How early (s) the loop wakes before a reply is due, to send it on time by watching the clock.
 SPIN = 60e-6
-#: How long (s) after a reply the loop polls for the host's next packet instead of sleeping: an
-#: idle process wakes tens of µs after the bytes arrive, which the timing model would count as
-#: wire time.  A servo listens all the time; this costs CPU only right after replies.
-LISTEN = 0.4e-3
 
 _SPEEDS = {getattr(termios, f"B{b}"): b for b in (
     9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
@@ -87,7 +83,6 @@ class PtyServer:
         self._stop = threading.Event()
         self._t0 = time.monotonic() - twin.now
         self._rx_end = 0.0  # when the last byte received so far reached the servos (twin time)
-        self._listen_until = -1.0
         self.closed = False
 
     def now(self) -> float:
@@ -115,8 +110,6 @@ class PtyServer:
                 now = self.now()
                 nxt = twin.next_reply_time()
                 wait = TICK if nxt is None else min(TICK, max(nxt - now - SPIN, 0.0))
-                if now < self._listen_until:
-                    wait = 0.0  # listening closely: a streaming host writes again soon after a reply
                 try:
                     ready, _, _ = select.select([self.master], [], [], wait)
                 except InterruptedError:
@@ -148,7 +141,6 @@ class PtyServer:
                 out = twin.read(now)
                 if out:
                     self._send(out)
-                    self._listen_until = self.now() + LISTEN
                 twin.advance(now)
                 if twin.closed:
                     break
