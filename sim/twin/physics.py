@@ -149,6 +149,11 @@ class Plant:
 
     # ------------------------------------------------------------------ stepping
 
+    @property
+    def next_step_time(self) -> float:
+        """A time (s) before which :meth:`step_until` takes no step (a hair early, never late)."""
+        return (self.steps + 1 - 1e-6) * self.dt
+
     def step_until(self, t: float) -> float:
         """Take whole steps until the physics time reaches `t` (s); return the time stepped."""
         target = int(t / self.dt + 1e-9)

@@ -142,6 +142,9 @@ class Twin:
         self._last_rx = -math.inf
         self._sensed_step = -1
         self._events: list[tuple[float, int, Callable[[float], None]]] = []
+        self._next_step_time = 0.0  # physics time at which the next whole step is due
+        self._view_key: tuple = ()
+        self._view: tuple[list[Servo], dict[int, Servo]] = ([], {})
         for sid, bits, when in self.faults.hardware_errors:
             self.at(when, lambda t, sid=sid, bits=bits: self.inject_hardware_error(sid, bits))
         for sid, when in self.faults.unplugs:
@@ -176,6 +179,7 @@ class Twin:
         dt = self.plant.step_until(t)
         if dt > 0:
             self._sense(dt)
+        self._next_step_time = self.plant.next_step_time
 
     def _sense(self, dt: float) -> None:
         """After `dt` s of physics: the overload watch now, the Present registers when next read."""
@@ -240,7 +244,8 @@ class Twin:
         host_baud : int, optional
             The host port's baud rate; servos at another rate ignore the bytes.
         """
-        self.advance(t)
+        if self._events or t >= self._next_step_time:
+            self.advance(t)
         if self.reader.pending and t - self._last_rx > self.interbyte_timeout:
             self.reader.reset()
         self._last_rx = t
@@ -249,7 +254,7 @@ class Twin:
             return
         bus_free = t
         for packet in self.reader.feed(data):
-            if packet.is_status:
+            if packet.instruction == STATUS:
                 continue
             self.stats.instructions += 1
             bus_free = self._handle(packet, t, bus_free, host_baud)
@@ -268,19 +273,28 @@ class Twin:
 
     # ------------------------------------------------------------------ dispatch
 
-    def _listening(self, host_baud: int | None) -> list[Servo]:
-        return [s for s in self.servos if s.powered and (host_baud is None or s.baud == host_baud)]
+    def _listening(self, host_baud: int | None) -> tuple[list[Servo], dict[int, Servo]]:
+        """The servos that hear the host (powered, at its baud), and the same by ID.
+
+        Cached: IDs and baud rates change only through their registers (which bump the table
+        versions) and power only through unplug/replug."""
+        key = (host_baud, *[(s.table.version, s.powered) for s in self.servos])
+        if key != self._view_key:
+            servos = [s for s in self.servos if s.powered and (host_baud is None or s.baud == host_baud)]
+            self._view = (servos, {s.id: s for s in servos})
+            self._view_key = key
+        return self._view
 
     def _handle(self, pkt: Packet, t: float, bus_free: float, host_baud: int | None) -> float:
         inst = pkt.instruction
         if inst in _READS:
             self._refresh()
-        servos = self._listening(host_baud)
+        servos, by_id = self._listening(host_baud)
         p = pkt.params
         if pkt.id == BROADCAST_ID:
             targets = servos
         else:
-            targets = [s for s in servos if s.id == pkt.id]
+            targets = [s for s in servos if s.id == pkt.id]  # two servos may share an ID: both answer
         handler = _HANDLERS.get(inst)
         self._sensed_step = -1  # the instruction may change what the registers read
         if handler is None:
@@ -405,7 +419,7 @@ class Twin:
         if pkt.id != BROADCAST_ID or len(p) < 5:
             return bus_free
         address, length = _u16(p, 0), _u16(p, 2)
-        by_id = {s.id: s for s in servos}
+        by_id = self._view[1]  # servos by ID, as _listening made them for this packet
         fast = pkt.instruction == Instruction.FAST_SYNC_READ
         if fast:
             return self._fast_sync_read(address, length, p, by_id, t, bus_free)
@@ -472,7 +486,7 @@ class Twin:
         if pkt.id != BROADCAST_ID or len(p) < 5:
             return bus_free
         address, length = _u16(p, 0), _u16(p, 2)
-        by_id = {s.id: s for s in servos}
+        by_id = self._view[1]  # servos by ID, as _listening made them for this packet
         step = 1 + length
         for i in range(4, len(p) - step + 1, step):
             s = by_id.get(p[i])
@@ -484,7 +498,7 @@ class Twin:
     def _bulk_read(self, pkt, p, servos, targets, t, bus_free):
         if pkt.id != BROADCAST_ID:
             return bus_free
-        by_id = {s.id: s for s in servos}
+        by_id = self._view[1]  # servos by ID, as _listening made them for this packet
         fast = pkt.instruction == Instruction.FAST_BULK_READ
         segments = []
         first = None
@@ -512,7 +526,7 @@ class Twin:
     def _bulk_write(self, pkt, p, servos, targets, t, bus_free):
         if pkt.id != BROADCAST_ID:
             return bus_free
-        by_id = {s.id: s for s in servos}
+        by_id = self._view[1]  # servos by ID, as _listening made them for this packet
         i = 0
         while i + 5 <= len(p):
             sid, address, length = p[i], _u16(p, i + 1), _u16(p, i + 3)
