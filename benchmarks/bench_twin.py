@@ -146,12 +146,13 @@ def main() -> None:
     sdk_rate = sdk_host()
     alone = mujoco_alone()
     print(f"\n2. Virtual clock, two servos streamed at 200 Hz ({CYCLES} cycles): simulated s per wall s (target ≥ 50×)\n")
+    us = lambda rate: f"{PERIOD / rate * 1e6:.0f}"  # noqa: E731 - wall µs per 5 ms cycle
     print(table(
-        ["host", "speed-up", "× real time", "vs target 50×"],
+        ["host", "speed-up", "vs target 50×", "wall µs per 5 ms cycle (50× allows 100)"],
         [
-            ["rigctl.protocol packets on the engine", f"{lean:.1f}×", f"{lean:.1f}", f"{lean / 50:.2f}"],
-            ["unmodified dynamixel-sdk over rigsim://", f"{sdk_rate:.1f}×", f"{sdk_rate:.1f}", f"{sdk_rate / 50:.2f}"],
-            ["(MuJoCo stepping the rig alone, 1 ms steps)", f"{alone:.0f}×", f"{alone:.0f}", ""],
+            ["rigctl.protocol packets on the engine", f"{lean:.1f}×", f"{lean / 50:.2f}", us(lean)],
+            ["unmodified dynamixel-sdk over rigsim://", f"{sdk_rate:.1f}×", f"{sdk_rate / 50:.2f}", us(sdk_rate)],
+            ["(MuJoCo stepping the rig alone, 1 ms steps)", f"{alone:.0f}×", "", us(alone)],
         ],
     ))
 
