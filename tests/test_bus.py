@@ -347,3 +347,38 @@ def test_the_sdks_group_sync_write_through_the_fixed_handler_arrives_intact():
     assert gsw.txPacket() == sdk.COMM_SUCCESS
     assert ph.read4ByteTxRx(port, 1, 116)[0] == (-131073) & 0xFFFFFFFF
     assert ph.read4ByteTxRx(port, 2, 116)[0] == 2100
+
+
+class _Alarm(Exception):
+    pass
+
+
+def test_an_interrupt_in_the_middle_of_reads_leaves_the_bus_usable(pty_twin):
+    # A signal (Ctrl-C) can land inside an SDK call, after it set its busy flag and before it
+    # cleared it; the bus's next transaction must still go through (the stop has to hold).
+    import signal
+
+    twin, path = pty_twin
+
+    def alarm(signum, frame):
+        raise _Alarm
+
+    old = signal.signal(signal.SIGALRM, alarm)
+    try:
+        with Bus(path) as bus:
+            bus.ping(1)
+            twin.unplug(2)  # every fast sync read now waits out its timeout
+            for delay in (0.0013, 0.0021, 0.0034, 0.0055, 0.0089):  # land at different points
+                signal.setitimer(signal.ITIMER_REAL, delay)
+                with pytest.raises(_Alarm):
+                    for _ in range(10_000):
+                        try:
+                            bus.sync_read_positions([1, 2])
+                        except NoResponseError:
+                            pass
+                assert bus.ping(1).model == "XM430-W350"
+            twin.replug(2)
+            assert bus.sync_read_positions([1, 2]).position.shape == (2,)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)

@@ -110,6 +110,34 @@ class JointState:
         return tuple(i for i, e in zip(self.ids, self.errors) if e & ALERT_BIT)
 
 
+class _BusLock:
+    """The bus's lock around every transaction (re-entrant).
+
+    On the outermost entry it also clears the SDK's own busy flag (``PortHandler.is_using``).
+    Under this lock the flag can only be stale: left set by a transaction that an exception —
+    Ctrl-C in the middle of a read — cut short, after which every SDK call would answer
+    "port busy" and the stop could not hold the head.
+    """
+
+    def __init__(self, bus: "Bus") -> None:
+        self._bus = bus
+        self._lock = threading.RLock()
+        self._depth = 0
+
+    def __enter__(self) -> "_BusLock":
+        self._lock.acquire()
+        self._depth += 1
+        if self._depth == 1:
+            port = getattr(self._bus, "_port", None)
+            if port is not None:
+                port.is_using = False
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._depth -= 1
+        self._lock.release()
+
+
 @dataclass(frozen=True)
 class _Stream:
     """What the streaming primitives need for one set of IDs, computed once.
@@ -156,7 +184,7 @@ class Bus:
         self.baud = int(baud)
         self.max_timeouts = int(max_timeouts)
         self.retries = int(retries)
-        self._lock = threading.RLock()
+        self._lock = _BusLock(self)
         self._ph = FixedPacketHandler()
         self._servos: dict[int, ServoInfo] = {}
         self._streams: dict[tuple[int, ...], _Stream] = {}
@@ -597,8 +625,9 @@ class Bus:
         (s).  Returns the bytes from the header on, and COMM_SUCCESS or COMM_RX_TIMEOUT when fewer came.
         """
         port = self._port
-        buf = bytearray(port.read_when_due(n, reply_delay))
         try:
+            # Inside the try: an interrupt while waiting must still free the port for the hold.
+            buf = bytearray(port.read_when_due(n, reply_delay))
             while True:
                 start = buf.find(b"\xff\xff\xfd\x00")
                 if start > 0:
