@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -157,6 +157,11 @@ class Move:
         A name for people.
     source : str
         Where the move came from (a file path), used in error messages.
+    tangent_scale : tuple of float, optional
+        ``smooth`` only: a factor in [0, 1] per keyframe on its tangent (default all 1).  0
+        makes the path come to rest at that keyframe, which takes away the bulge a smooth
+        path can have next to a keyframe; :func:`rigctl.trajectory.plan` lowers it where the
+        path would leave the rig's range.  See :meth:`with_tangent_scale`.
     """
 
     keyframes: tuple[Keyframe, ...]
@@ -164,6 +169,7 @@ class Move:
     easing: Easing = "rest"
     name: str = ""
     source: str = ""
+    tangent_scale: tuple[float, ...] | None = None
     _times: Array = field(init=False, repr=False)
     _quats: Array = field(init=False, repr=False)
     _segments: dict[str, Array] = field(init=False, repr=False)
@@ -184,6 +190,14 @@ class Move:
                 f"{where}: a move needs at least two keyframes, got {len(self.keyframes)}",
                 hint="add a [[keyframe]] (two equal keyframes hold still)",
             )
+        if self.tangent_scale is not None:
+            scale = tuple(float(x) for x in self.tangent_scale)
+            if len(scale) != len(self.keyframes) or not all(0.0 <= x <= 1.0 for x in scale):
+                raise MoveFileError(
+                    f"{where}: tangent_scale needs one factor in [0, 1] per keyframe ({len(self.keyframes)})",
+                    hint="1 keeps the smooth tangent, 0 comes to rest at the keyframe",
+                )
+            object.__setattr__(self, "tangent_scale", scale)
         times = np.array([k.t for k in self.keyframes], dtype=np.float64)
         quats = quat.normalize(np.stack([k.quat for k in self.keyframes]))
         # Sign-align: each keyframe in the hemisphere of the previous one.
@@ -211,6 +225,10 @@ class Move:
         object.__setattr__(self, "_segments", self._prepare_segments(times, quats))
 
     # ------------------------------------------------------------------ building
+
+    def with_tangent_scale(self, scale: ArrayLike) -> "Move":
+        """The same move with `scale` (one factor in [0, 1] per keyframe) on its smooth tangents."""
+        return replace(self, tangent_scale=tuple(float(x) for x in np.asarray(scale, dtype=np.float64)))
 
     @classmethod
     def from_keyframes(
@@ -306,6 +324,8 @@ class Move:
             tangents[-1] = v[-1]
         elif self.easing == "ease-in-out":
             tangents[:] = 0.0
+        if self.tangent_scale is not None:
+            tangents *= np.asarray(self.tangent_scale)[:, None]
         return tangents
 
     def _keyframe_euler(self, quats: Array) -> Array:

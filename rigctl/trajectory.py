@@ -4,7 +4,8 @@
 returns a :class:`JointTrajectory` (Ruckig-style: ``duration`` and ``at_time``).
 The steps, in order:
 
-1. sample the orientation path at the control rate;
+1. sample the orientation path at the control rate (a ``smooth`` path that bulges
+   past the end of a joint's range next to a keyframe is eased there, and says so);
 2. inverse kinematics, both branches (:mod:`rigctl.kinematics`);
 3. branch and wrap selection: continuity first (no 360° jumps; crossing the exact
    zenith continues on the other branch, which is continuous in joint space),
@@ -335,6 +336,46 @@ def _best_wrap(pan: Array, joint: Joint, home: float) -> tuple[float, bool]:
     return two_pi * round(centre / two_pi), False
 
 
+def _sample_and_check(move: Move, rig: Rig, rate: float, home_pan: float):
+    """Steps 1–3 and the first check: (t from 0, IK, chosen path, (rates, accelerations, violations))."""
+    sampled = move.sample(rate)
+    t = sampled.t - sampled.t[0]
+    ik = kin.inverse(sampled.quat)
+    path = _choose_branch(ik, t, rig, home_pan)
+    return t, ik, path, _check(t, path, rig)
+
+
+#: Successive caps on the smooth tangents next to a range violation (0: rest at the keyframe).
+_TANGENT_CAPS = (0.5, 0.25, 0.0)
+
+
+def _tame_smooth_tangents(move: Move, rig: Rig, rate: float, home_pan: float, violations: list[Violation]):
+    """A smooth path can bulge past a keyframe that sits next to the end of a joint's range.
+
+    Lower the tangents of the keyframes around each range violation — halve, quarter, then
+    rest at the keyframe, where the path is a SLERP arc — until no range violation is left.
+    Returns (the result of :func:`_sample_and_check`, the keyframe indices eased), or None
+    when easing does not help (the move as written is then reported).
+    """
+    times = move.times - move.start_time
+    scale = np.array(move.tangent_scale if move.tangent_scale is not None else np.ones(len(times)))
+    eased: set[int] = set()
+    for cap in _TANGENT_CAPS:
+        for v in violations:
+            if v.kind != "position":
+                continue
+            first = max(int(np.searchsorted(times, v.t_start, side="right")) - 1, 0)
+            last = min(int(np.searchsorted(times, v.t_end, side="left")), len(times) - 1)
+            keys = np.arange(first, last + 1)
+            scale[keys] = np.minimum(scale[keys], cap)
+            eased.update(int(k) for k in keys)
+        result = _sample_and_check(move.with_tangent_scale(scale), rig, rate, home_pan)
+        violations = result[3][2]
+        if not any(v.kind == "position" for v in violations):
+            return result, sorted(eased)
+    return None
+
+
 def _choose_branch(ik: kin.IKSolution, t: Array, rig: Rig, home: float) -> _Path:
     """Continuity first, within limits, upright preferred, least travel."""
     candidates = []
@@ -516,13 +557,16 @@ def plan(
     rate = float(rate if rate is not None else rig.rate)
     if not (rate > 0 and math.isfinite(rate)):
         raise RigctlError(f"rate must be a positive number of Hz, got {rate!r}")
-    sampled = move.sample(rate)
-    t = sampled.t - sampled.t[0]
-    ik = kin.inverse(sampled.quat)
-    path = _choose_branch(ik, t, rig, home_pan)
     notes: list[str] = []
-
-    rates, accs, violations = _check(t, path, rig)
+    t, ik, path, (rates, accs, violations) = _sample_and_check(move, rig, rate, home_pan)
+    if move.interpolation == "smooth" and any(v.kind == "position" for v in violations):
+        tamed = _tame_smooth_tangents(move, rig, rate, home_pan, violations)
+        if tamed is not None:
+            (t, ik, path, (rates, accs, violations)), eased = tamed
+            notes.append(
+                f"smooth: eased the path at keyframe{'s' if len(eased) > 1 else ''} "
+                f"{', '.join(str(i + 1) for i in eased)} to stay within the joint range"
+            )
     if rig.flip_over and _pan_trouble_at_keyhole(violations, ik, t, ("velocity", "acceleration")):
         for radius in _DETOUR_RADII:
             detour = _detour_over_the_top(path, ik, t, radius, rig)

@@ -184,8 +184,9 @@ def test_commands_never_leave_the_joint_limits(keys, tilt_min, tilt_max):
         try:
             d = drive(move, rig, bus=bus, rate=50)
         except InfeasibleMoveError:
-            # The plan leaves the limits (a smooth path can bulge past a keyframe near a limit):
-            # refused before anything was sent — the servos were never even enabled.
+            # The plan leaves the limits even after easing the smooth path at the keyframes
+            # (pan beyond its range to stay continuous, say): refused before anything was sent —
+            # the servos were never even enabled.
             assert all(s.table.get("Torque Enable") == 0 for s in twin.servos)
             return
     cmd = d.report.commanded

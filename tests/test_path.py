@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from rigctl import quat
 from rigctl.frames import pan_tilt_to_quat
+from rigctl.errors import MoveFileError
 from rigctl.path import EASINGS, INTERPOLATIONS, Move
 from strategies import unit_quats
 
@@ -156,3 +157,17 @@ def test_arbitrary_shapes():
     assert move.orientation(np.zeros((3, 4))).shape == (3, 4, 4)
     assert move.orientation(1.0).shape == (4,)
     assert move.angular_velocity(np.ones((2, 2))).shape == (2, 2, 3)
+
+
+def test_tangent_scale_zero_comes_to_rest_and_one_changes_nothing():
+    pan, tilt = np.radians([0, 40, 80, 120]), np.radians([40, 10, 10, 40])
+    move = Move.from_pan_tilt(np.arange(4.0), pan, tilt, interpolation="smooth")
+    t = np.linspace(0, 3, 301)
+    assert np.allclose(move.with_tangent_scale([1, 1, 1, 1]).orientation(t), move.orientation(t), atol=1e-12)
+    eased = move.with_tangent_scale([1, 0, 1, 1])
+    assert np.linalg.norm(eased.angular_velocity([1.0])[0]) < 1e-9
+    assert np.linalg.norm(move.angular_velocity([1.0])[0]) > 0.1
+    assert np.allclose(eased.orientation([0.0, 1.0, 2.0, 3.0]), move.orientation([0.0, 1.0, 2.0, 3.0]), atol=1e-12)
+    for bad in ([1, 1, 1], [1, 2, 1, 1], [1, -0.5, 1, 1]):
+        with pytest.raises(MoveFileError, match="tangent_scale"):
+            move.with_tangent_scale(bad)

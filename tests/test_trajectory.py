@@ -206,3 +206,27 @@ def test_plan_cli_exit_codes_and_json(tmp_path):
     text = rigctl("plan", fast)
     assert text.returncode == 3 and "pan velocity" in text.stdout and "allowed" in text.stdout
     assert rigctl("plan", fast, "--rig", tmp_path / "none.toml").returncode == 2
+
+
+def test_a_smooth_path_that_bulges_past_the_range_is_eased_at_those_keyframes():
+    from rigctl.frames import look_direction
+
+    rig = make_rig(tilt={"min": 0.0, "max": 120.0})
+    pan, tilt = np.radians([0, 40, 80, 120]), np.radians([40, 1, 1, 40])
+    move = Move.from_pan_tilt(np.arange(4.0), pan, tilt, interpolation="smooth")
+    elevation = np.arcsin(look_direction(move.sample(100).quat)[:, 2])
+    assert elevation.min() < 0.0  # as written, the path dips below the horizon: below the tilt range
+    traj = plan(move, rig, rate=100)
+    assert traj.feasible and not traj.violations
+    assert traj.notes == ("smooth: eased the path at keyframes 2, 3 to stay within the joint range",)
+    assert traj.tilt.min() >= 0.0
+    p, tl = traj.at_time(np.arange(4.0))
+    assert np.allclose(tl, tilt, atol=1e-6) and np.allclose(np.unwrap(p), pan, atol=1e-6)  # keyframes kept
+
+
+def test_a_range_violation_that_easing_cannot_fix_is_reported_for_the_move_as_written():
+    rig = make_rig(tilt={"min": 0.0, "max": 120.0})
+    move = Move.from_pan_tilt(np.arange(2.0), np.radians([0, 40]), np.radians([30, -10]), interpolation="smooth")
+    traj = plan(move, rig, rate=100)
+    assert not traj.feasible and not traj.notes
+    assert any(v.kind == "position" and v.joint == "tilt" for v in traj.violations)
