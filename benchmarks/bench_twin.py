@@ -8,13 +8,15 @@
 2. The virtual clock: simulated seconds per wall second for two servos streamed at 200 Hz
    (Sync Write of Goal Position + Fast Sync Read of Present Position each 5 ms), with a lean
    host (rigctl.protocol on the engine) and with the unmodified SDK host over ``rigsim://``.
-   Target ≥ 50×.  For reference, MuJoCo's own stepping of the rig model.
+   Target ≥ 50×.  For reference, the cycle's bare minimum in Python (no firmware model at all)
+   and MuJoCo's own stepping of the rig model.
 
 Run: python benchmarks/bench_twin.py
 """
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 import time
@@ -26,7 +28,7 @@ from _timing import table  # noqa: E402
 import dynamixel_sdk as sdk  # noqa: E402
 import mujoco  # noqa: E402
 
-from rigctl.protocol import BROADCAST_ID, Instruction, PacketReader, encode_instruction  # noqa: E402
+from rigctl.protocol import BROADCAST_ID, Instruction, PacketReader, crc16, encode_instruction  # noqa: E402
 from rigctl.sim.twin import Twin  # noqa: E402
 from rigctl.transport.sdk_port import URLPortHandler  # noqa: E402
 
@@ -57,7 +59,7 @@ def pty_round_trips(*flags: str, n: int = 2000) -> float:
         proc.wait(10)
 
 
-def goals(i: int) -> tuple[int, int]:
+def goals_of(i: int) -> tuple[int, int]:
     return 2048 + (i * 7) % 400, 2048 - (i * 5) % 300
 
 
@@ -75,7 +77,7 @@ def lean_host() -> float:
     start = time.perf_counter()
     for i in range(CYCLES):
         cycle = t
-        a, b = goals(i)
+        a, b = goals_of(i)
         sw = encode_instruction(BROADCAST_ID, Instruction.SYNC_WRITE,
                                 bytes([116, 0, 4, 0, 1]) + a.to_bytes(4, "little") + bytes([2]) + b.to_bytes(4, "little"))
         t += len(sw) * byte
@@ -106,7 +108,7 @@ def sdk_host() -> float:
     start = time.perf_counter()
     for i in range(CYCLES):
         cycle = ser.clock
-        a, b = goals(i)
+        a, b = goals_of(i)
         gsw.clearParam()
         gsw.addParam(1, a.to_bytes(4, "little"))
         gsw.addParam(2, b.to_bytes(4, "little"))
@@ -115,6 +117,55 @@ def sdk_host() -> float:
         ser.sleep(max(0.0, cycle + PERIOD - ser.clock))
     wall = time.perf_counter() - start
     return (ser.clock - t0) / wall
+
+
+def bare_minimum() -> float:
+    """A reference floor, not a twin: the least Python any emulator of this cycle must run.
+
+    The host encodes the Sync Write with its CRC; the "servos" check the CRC, store the goals,
+    answer the Fast Sync Read with Present Position and running CRCs; the host checks the reply;
+    MuJoCo steps 5 ms.  No firmware model at all (no control table, limits, watchdog, profile
+    generator, other Present registers, timing model or reply queue).
+    """
+    twin = Twin(return_delay=0)
+    m, d = twin.plant.model, twin.plant.data
+    m.actuator_gainprm[:2, 0] = 18.88
+    m.actuator_biasprm[:2, 1] = -18.88
+    ctrl, qpos = d.ctrl, d.qpos
+    head = b"\xff\xff\xfd\x00" + bytes([BROADCAST_ID, 17, 0, Instruction.SYNC_WRITE, 116, 0, 4, 0])
+    per_rad = 4096 / (2 * math.pi)
+    goals = [0.0, 0.0]
+    start = time.perf_counter()
+    for i in range(CYCLES):
+        a, b = goals_of(i)
+        pkt = bytearray(head)
+        pkt.append(1)
+        pkt += a.to_bytes(4, "little")
+        pkt.append(2)
+        pkt += b.to_bytes(4, "little")
+        c = crc16(pkt)
+        pkt.append(c & 0xFF)
+        pkt.append(c >> 8)
+        raw = bytes(pkt)
+        assert crc16(memoryview(raw)[:-2]) == raw[-2] | (raw[-1] << 8)
+        for k, off in ((0, 13), (1, 18)):
+            goals[k] = (int.from_bytes(raw[off : off + 4], "little", signed=True) - 2048) / per_rad
+        q = qpos.tolist()
+        out = bytearray(b"\xff\xff\xfd\x00" + bytes([BROADCAST_ID, 17, 0, 0x55]))
+        crc, done = 0, 0
+        for k, sid in ((0, 1), (1, 2)):
+            out.append(0)
+            out.append(sid)
+            out += round(q[k] * per_rad + 2048).to_bytes(4, "little", signed=True)
+            crc = crc16(memoryview(out)[done:], crc)
+            out.append(crc & 0xFF)
+            out.append(crc >> 8)
+            done = len(out) - 2
+        reply = bytes(out)
+        assert crc16(memoryview(reply)[:-2]) == reply[-2] | (reply[-1] << 8)
+        ctrl[0], ctrl[1] = goals
+        mujoco.mj_step(m, d, 5)
+    return CYCLES * PERIOD / (time.perf_counter() - start)
 
 
 def mujoco_alone() -> float:
@@ -145,6 +196,7 @@ def main() -> None:
     lean = lean_host()
     sdk_rate = sdk_host()
     alone = mujoco_alone()
+    floor = bare_minimum()
     print(f"\n2. Virtual clock, two servos streamed at 200 Hz ({CYCLES} cycles): simulated s per wall s (target ≥ 50×)\n")
     us = lambda rate: f"{PERIOD / rate * 1e6:.0f}"  # noqa: E731 - wall µs per 5 ms cycle
     print(table(
@@ -152,6 +204,7 @@ def main() -> None:
         [
             ["rigctl.protocol packets on the engine", f"{lean:.1f}×", f"{lean / 50:.2f}", us(lean)],
             ["unmodified dynamixel-sdk over rigsim://", f"{sdk_rate:.1f}×", f"{sdk_rate / 50:.2f}", us(sdk_rate)],
+            ["(floor: the cycle's bare minimum, no firmware model)", f"{floor:.0f}×", "", us(floor)],
             ["(MuJoCo stepping the rig alone, 1 ms steps)", f"{alone:.0f}×", "", us(alone)],
         ],
     ))
