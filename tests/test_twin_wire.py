@@ -266,3 +266,69 @@ def test_the_rig_file_chooses_the_servo_models():
     # and the physics follows its datasheet: a weaker actuator
     tilt = twin.plant.channels[1]
     assert twin.plant.model.actuator_forcerange[tilt.act][1] == pytest.approx(1.4)
+
+
+_OPS = st.one_of(
+    st.tuples(st.just("sync_write"), st.lists(st.integers(-2000, 6000), min_size=1, max_size=3)),
+    st.tuples(st.just("fast_sync_read"), st.permutations([1, 2, 3]).map(lambda ids: ids[: 1 + len(ids) % 3])),
+    st.tuples(st.just("torque"), st.sampled_from([1, 2]), st.integers(0, 1)),
+    st.tuples(st.just("extended"), st.sampled_from([1, 2])),
+    st.tuples(st.just("watchdog"), st.sampled_from([1, 2]), st.integers(0, 3)),
+    st.tuples(st.just("unplug"), st.sampled_from([1, 2])),
+    st.tuples(st.just("replug"), st.sampled_from([1, 2])),
+    st.tuples(st.just("corrupt"), st.integers(0, 20)),
+    st.tuples(st.just("wait"), st.floats(0.0, 0.08)),
+)
+
+
+def _op_bytes(op, twin: Twin) -> bytes:
+    kind = op[0]
+    if kind == "sync_write":
+        params = bytes([116, 0, 4, 0])
+        for sid, goal in enumerate(op[1], start=1):
+            params += bytes([sid]) + goal.to_bytes(4, "little", signed=True)
+        return encode_instruction(BROADCAST_ID, Instruction.SYNC_WRITE, params)
+    if kind == "fast_sync_read":
+        return encode_instruction(BROADCAST_ID, Instruction.FAST_SYNC_READ, bytes([132, 0, 4, 0, *op[1]]))
+    if kind == "torque":
+        return encode_instruction(op[1], Instruction.WRITE, bytes([64, 0, op[2]]))
+    if kind == "extended":  # torque off, then mode 4: goals like -131 073 get stuffed
+        return (encode_instruction(op[1], Instruction.WRITE, bytes([64, 0, 0]))
+                + encode_instruction(op[1], Instruction.WRITE, bytes([11, 0, 4])))
+    if kind == "watchdog":
+        return encode_instruction(op[1], Instruction.WRITE, bytes([98, 0, op[2]]))
+    if kind == "corrupt":
+        packet = bytearray(encode_instruction(BROADCAST_ID, Instruction.SYNC_WRITE,
+                                              bytes([116, 0, 4, 0, 1, 0, 8, 0, 0, 2, 0, 8, 0, 0])))
+        packet[op[1] % len(packet)] ^= 0x40
+        return bytes(packet)
+    return b""
+
+
+@settings(max_examples=40, deadline=None)
+@given(ops=st.lists(_OPS, min_size=1, max_size=30), stuffed=st.booleans())
+def test_the_streaming_lane_does_what_the_general_path_does(ops, stuffed):
+    # Twin._lane handles Sync Write and Fast Sync Read without the general reader and dispatch;
+    # on any traffic the two must be indistinguishable: every reply byte and time, every counter,
+    # every register.
+    twins = (Twin(return_delay=0), Twin(return_delay=0))
+    twins[1].streaming_lane = False
+    t = 0.0
+    for op in ops:
+        if stuffed and op[0] == "sync_write":
+            op = ("sync_write", [-131073, *op[1][1:]])
+        for twin in twins:
+            if op[0] == "unplug":
+                twin.unplug(op[1])
+            elif op[0] == "replug":
+                twin.replug(op[1])
+            elif op[0] != "wait":
+                twin.write(_op_bytes(op, twin), t)
+        t += op[1] if op[0] == "wait" else 0.0013
+        for twin in twins:
+            twin.advance(t)
+        a, b = twins
+        assert a.next_reply_time() == b.next_reply_time()
+        assert a.read(t) == b.read(t)
+        assert a.stats == b.stats and a.reader.stats == b.reader.stats
+        assert [s.table.mem for s in a.servos] == [s.table.mem for s in b.servos]

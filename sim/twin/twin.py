@@ -143,6 +143,8 @@ class Twin:
         self._sensed_step = -1
         self._events: list[tuple[float, int, Callable[[float], None]]] = []
         self._next_step_time = 0.0  # physics time at which the next whole step is due
+        #: Take the streaming pair's shortcut (:meth:`_lane`); off only to compare it with the general path.
+        self.streaming_lane = True
         self._view_key: tuple = ()
         self._view: tuple[list[Servo], dict[int, Servo]] = ([], {})
         for sid, bits, when in self.faults.hardware_errors:
@@ -246,6 +248,9 @@ class Twin:
         """
         if self._events or t >= self._next_step_time:
             self.advance(t)
+        if self.streaming_lane and not self.reader.pending and self._lane(data, t, host_baud):
+            self._last_rx = t
+            return
         if self.reader.pending and t - self._last_rx > self.interbyte_timeout:
             self.reader.reset()
         self._last_rx = t
@@ -258,6 +263,36 @@ class Twin:
                 continue
             self.stats.instructions += 1
             bus_free = self._handle(packet, t, bus_free, host_baud)
+
+    def _lane(self, data: bytes, t: float, host_baud: int | None) -> bool:
+        """The streaming pair — a whole Sync Write or Fast Sync Read, every servo listening —
+        handled without the general reader and dispatch; False leaves `data` to them.
+
+        The same checks and effects as the general path (``tests/test_twin_wire.py`` runs both
+        on random traffic and compares every reply byte, time and counter).
+        """
+        n = len(data)
+        if n < 14 or data[4] != BROADCAST_ID or data[7] not in _LANE or data[5] | (data[6] << 8) != n - 7:
+            return False
+        raw = bytes(data)
+        if raw[:4] != HEADER or b"\xff\xff\xfd" in raw[7:-2]:
+            return False  # not a packet start, or stuffed: the general reader decides
+        if crc16(memoryview(raw)[:-2]) != raw[-2] | (raw[-1] << 8):
+            return False
+        servos, by_id = self._listening(host_baud)
+        if len(servos) != len(self.servos):
+            return False
+        self.reader.stats.packets += 1
+        self.stats.instructions += 1
+        p = raw[8:-2]
+        if raw[7] == Instruction.SYNC_WRITE:
+            self._sensed_step = -1
+            self._sync_write_params(p, by_id, t)
+        else:
+            self._refresh()
+            self._sensed_step = -1
+            self._fast_sync_read(_u16(p, 0), _u16(p, 2), p, by_id, t, t)
+        return True
 
     def read(self, t: float) -> bytes:
         """Every reply byte that has reached the host by time `t` (s), in order."""
@@ -485,15 +520,17 @@ class Twin:
     def _sync_write(self, pkt, p, servos, targets, t, bus_free):
         if pkt.id != BROADCAST_ID or len(p) < 5:
             return bus_free
+        self._sync_write_params(p, self._view[1], t)
+        return bus_free
+
+    def _sync_write_params(self, p: bytes, by_id: dict[int, Servo], t: float) -> None:
         address, length = _u16(p, 0), _u16(p, 2)
-        by_id = self._view[1]  # servos by ID, as _listening made them for this packet
         step = 1 + length
         for i in range(4, len(p) - step + 1, step):
             s = by_id.get(p[i])
             if s is not None:
                 s.touch(t)
                 s.write(address, p[i + 1 : i + step], t)
-        return bus_free
 
     def _bulk_read(self, pkt, p, servos, targets, t, bus_free):
         if pkt.id != BROADCAST_ID:
@@ -542,6 +579,8 @@ class Twin:
 def _u16(b: bytes, i: int) -> int:
     return b[i] | (b[i + 1] << 8)
 
+
+_LANE = frozenset((Instruction.SYNC_WRITE, Instruction.FAST_SYNC_READ))
 
 _HANDLERS = {
     Instruction.PING: Twin._ping,
