@@ -267,8 +267,8 @@ class Servo:
 
     def steady_until(self, t: float) -> float:
         """Until when (s) :meth:`ctrl` keeps the value it has at `t` (`t` itself if it changes next step)."""
-        if self.drive == Drive.POSITION and t < self.motion.end:
-            return t
+        if self.drive == Drive.POSITION and t < self.motion.end and self.motion.segments:
+            return t  # a profiled move: the goal angle changes every step
         return self._wd_deadline
 
     # ------------------------------------------------------------------ sensing
