@@ -13,7 +13,10 @@ Commands (the pan-tilt set of Sony's EVI/BRC protocol):
   02 right, 03 stop; YY 01 up, 02 down, 03 stop; diagonals by combining them;
 - ``81 01 06 02 VV WW 0Y0Y0Y0Y 0Z0Z0Z0Z FF`` absolute position, ``06 03`` relative;
 - ``81 01 06 04 FF`` home, ``81 01 06 05 FF`` reset (re-initialise: home);
-- ``81 09 06 12 FF`` pan-tilt position inquiry;
+- ``81 2y FF`` cancel the move in socket y: the head stops and holds where it is (``90 6y 04 FF``;
+  ``90 6y 05 FF`` if that socket holds nothing);
+- inquiries: ``81 09 06 12 FF`` pan-tilt position, ``81 09 06 11 FF`` pan-tilt maximum speeds,
+  ``81 09 00 02 FF`` version (vendor, model, ROM, sockets), ``81 09 04 00 FF`` power (on);
 - ``81 01 04 3F 0p pp FF`` memory: p = 0 reset, 1 set, 2 recall preset pp; presets live in a
   JSON file so they survive restarts;
 - ``81 01 00 01 FF`` interface clear; control ``01`` resets the sequence number.
@@ -44,11 +47,14 @@ import time
 from .errors import RigctlError
 from .live import LiveHead
 
-__all__ = ["ViscaServer", "UNITS_PER_DEGREE", "SYNTAX_ERROR", "BUFFER_FULL"]
+__all__ = ["ViscaServer", "UNITS_PER_DEGREE", "SYNTAX_ERROR", "BUFFER_FULL", "VENDOR_ID", "MODEL_ID"]
 
 UNITS_PER_DEGREE = 2448 / 170.0
 SYNTAX_ERROR = bytes.fromhex("90 60 02 FF")
 BUFFER_FULL = bytes.fromhex("90 60 03 FF")
+#: Version inquiry answer: vendor 0x0020 (Sony's, which VISCA clients expect), a model code of our
+#: own (no Sony camera has it) and the ROM version.
+VENDOR_ID, MODEL_ID, ROM_VERSION = bytes((0x00, 0x20)), bytes((0x05, 0x19)), bytes((0x00, 0x01))
 _CMD, _INQ, _CTRL = 0x0100, 0x0110, 0x0200
 _REPLY, _CTRL_REPLY = 0x0111, 0x0201
 #: A move has arrived when the measured pose is this close to its target (rad).
@@ -155,6 +161,8 @@ class ViscaServer:
             return [reply(SYNTAX_ERROR)]
         body = payload[1:-1]
         try:
+            if len(body) == 1 and body[0] & 0xF0 == 0x20:
+                return [reply(self._cancel(body[0] & 0x0F))]
             if ptype == _INQ or body[:1] == b"\x09":
                 return [reply(self._inquiry(body))]
             return [reply(r) for r in self._command(body, addr, seq)]
@@ -165,9 +173,26 @@ class ViscaServer:
         if body == b"\x09\x06\x12":
             pan, tilt = self.to_units(*self.head.pose())
             return b"\x90\x50" + _to_nibbles(pan) + _to_nibbles(tilt) + b"\xff"
+        if body == b"\x09\x06\x11":  # maximum pan and tilt speeds
+            return bytes((0x90, 0x50, 0x18, 0x17, 0xFF))
+        if body == b"\x09\x00\x02":  # version: vendor, model, ROM, number of command sockets
+            return b"\x90\x50" + VENDOR_ID + MODEL_ID + ROM_VERSION + b"\x02\xff"
+        if body == b"\x09\x04\x00":  # power: on (the server runs only while the bus answers)
+            return bytes.fromhex("90 50 02 FF")
         if body[:1] == b"\x09" and len(body) >= 3:
             return bytes.fromhex("90 60 41 FF")  # a valid inquiry we do not answer
         raise ValueError("not an inquiry")
+
+    def _cancel(self, sock: int) -> bytes:
+        """Cancel (``8x 2y FF``) the move held by command socket `sock`: stop and hold there."""
+        if sock not in (1, 2):
+            raise ValueError("no such socket")
+        with self._lock:
+            held = self._pending.pop(sock, None)
+        if held is None:
+            return bytes((0x90, 0x60 | sock, 0x05, 0xFF))  # no command in that socket
+        self.head.stop_motion()
+        return bytes((0x90, 0x60 | sock, 0x04, 0xFF))  # command canceled
 
     def _command(self, body: bytes, addr, seq: bytes) -> list[bytes]:
         if body[:1] != b"\x01":

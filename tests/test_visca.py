@@ -109,6 +109,32 @@ def test_protocol_edges(visca):
     assert raw(srv, 0x0100, bytes.fromhex("81 01 00 01 FF"))[0][8:] == bytes.fromhex("90 50 FF")  # clears
 
 
+def test_cancel_stops_the_move_and_frees_its_socket(visca):
+    cam, srv, head = visca
+    move = bytes.fromhex("81 01 06 02 01 01 00 05 00 00 00 00 00 00 FF")  # slowly, to pan +5 * 16^3 units
+    assert raw(srv, 0x0100, move, seq=1)[0][8:] == bytes.fromhex("90 41 FF")
+    assert wait_until(lambda: head.pose()[0] > math.radians(1))
+    assert raw(srv, 0x0100, bytes.fromhex("81 21 FF"))[0][8:] == bytes.fromhex("90 61 04 FF")  # canceled
+    assert raw(srv, 0x0100, bytes.fromhex("81 21 FF"))[0][8:] == bytes.fromhex("90 61 05 FF")  # nothing left
+    assert raw(srv, 0x0100, bytes.fromhex("81 23 FF"))[0][8:] == SYNTAX_ERROR  # there is no socket 3
+    time.sleep(1.0)
+    stopped = head.pose()[0]
+    time.sleep(0.5)
+    assert head.pose()[0] == pytest.approx(stopped, abs=math.radians(0.2))  # holding
+    assert stopped < math.radians(5 * 16**3 / UNITS) - math.radians(10)  # well short of the target
+    assert raw(srv, 0x0100, move, seq=2)[0][8:] == bytes.fromhex("90 41 FF")  # socket 1 is free again
+
+
+def test_identity_power_and_speed_inquiries(visca):
+    cam, srv, head = visca
+    version = raw(srv, 0x0110, bytes.fromhex("81 09 00 02 FF"))[0][8:]
+    assert version[:2] == b"\x90\x50" and version[2:4] == b"\x00\x20" and version[-2:] == b"\x02\xff"
+    assert len(version) == 10
+    assert raw(srv, 0x0110, bytes.fromhex("81 09 04 00 FF"))[0][8:] == bytes.fromhex("90 50 02 FF")
+    assert raw(srv, 0x0110, bytes.fromhex("81 09 06 11 FF"))[0][8:] == bytes.fromhex("90 50 18 17 FF")
+    assert raw(srv, 0x0110, bytes.fromhex("81 09 04 47 FF"))[0][8:] == bytes.fromhex("90 60 41 FF")  # no zoom
+
+
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.binary(max_size=40))
 def test_fuzz_never_crashes(visca, data):
