@@ -19,7 +19,7 @@ Fast Bulk Read status packets are never stuffed.
 from __future__ import annotations
 
 import enum
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 import functools
 import struct
 from dataclasses import dataclass

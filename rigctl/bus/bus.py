@@ -27,7 +27,6 @@ from dynamixel_sdk import (
     COMM_RX_TIMEOUT,
     COMM_SUCCESS,
     GroupBulkRead,
-    GroupSyncWrite,
 )
 
 from ..profiles import Profile, load_profile, profile_for_model_number, to_signed
@@ -499,7 +498,10 @@ class Bus:
             profiles = tuple(self.profile(i) for i in ids)
             goal_addresses = {p.address("Goal Position") for p in profiles}
             if len(goal_addresses) != 1:
-                raise ValueError(f"servos {ids} keep Goal Position at different addresses; one Sync Write cannot reach them all")
+                raise BusError(
+                    f"{self.name}: servos {', '.join(map(str, ids))} keep Goal Position at different addresses",
+                    ids=ids, hint="one Sync Write cannot reach them all; stream each model's servos apart",
+                )
             stream = _Stream(
                 ids=ids,
                 profiles=profiles,

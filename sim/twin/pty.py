@@ -13,8 +13,8 @@ moment it reads them plus their wire time, counted from when the bytes ahead of 
 before a reply is due and watches the clock for the rest (:data:`SPIN`); that costs CPU only
 around replies.  Writing to the pty itself takes µs (waking the reader), so a reply is written that
 long before it is due — the shortest of the last 32 writes, at most :data:`MAX_LEAD` — and reaches
-the host on time rather than late.  (Polling for the host's next packet after each reply, instead of sleeping, was
-tried and measured no faster: the pty's own write path dominates.)
+the host on time rather than late.  (Polling for the host's next packet after each reply, instead
+of sleeping, was tried and measured no faster: the pty's own write path dominates.)
 """
 
 from __future__ import annotations
