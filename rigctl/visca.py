@@ -13,8 +13,8 @@ Commands (the pan-tilt set of Sony's EVI/BRC protocol):
   02 right, 03 stop; YY 01 up, 02 down, 03 stop; diagonals by combining them;
 - ``81 01 06 02 VV WW 0Y0Y0Y0Y 0Z0Z0Z0Z FF`` absolute position, ``06 03`` relative;
 - ``81 01 06 04 FF`` home, ``81 01 06 05 FF`` reset (re-initialise: home);
-- ``81 2y FF`` cancel the move in socket y: the head stops and holds where it is (``90 6y 04 FF``;
-  ``90 6y 05 FF`` if that socket holds nothing);
+- ``81 2y FF`` cancel the move in socket y (``90 6y 04 FF``; ``90 6y 05 FF`` if that socket
+  holds nothing): if the head is making that move it stops and holds where it is;
 - inquiries: ``81 09 06 12 FF`` pan-tilt position, ``81 09 06 11 FF`` pan-tilt maximum speeds,
   ``81 09 00 02 FF`` version (vendor, model, ROM, sockets), ``81 09 04 00 FF`` power (on);
 - ``81 01 04 3F 0p pp FF`` memory: p = 0 reset, 1 set, 2 recall preset pp; presets live in a
@@ -184,14 +184,29 @@ class ViscaServer:
         raise ValueError("not an inquiry")
 
     def _cancel(self, sock: int) -> bytes:
-        """Cancel (``8x 2y FF``) the move held by command socket `sock`: stop and hold there."""
+        """Cancel (``8x 2y FF``) the move held by command socket `sock`.
+
+        If that move is the one the head is making, the head stops and holds; a move in the other
+        socket that it had replaced can then never complete, so that one is cancelled too (its
+        sender gets ``90 6z 04 FF``).  A move already replaced by a newer one just frees its socket.
+        """
         if sock not in (1, 2):
             raise ValueError("no such socket")
         with self._lock:
             held = self._pending.pop(sock, None)
-        if held is None:
-            return bytes((0x90, 0x60 | sock, 0x05, 0xFF))  # no command in that socket
-        self.head.stop_motion()
+            if held is None:
+                return bytes((0x90, 0x60 | sock, 0x05, 0xFF))  # no command in that socket
+            with self.head.lock:
+                current = tuple(float(v) for v in self.head.follower.target)
+            driving = max(abs(a - b) for a, b in zip(held[2], current)) < 1e-9
+            others = list(self._pending.items()) if driving else []
+            if driving:
+                self._pending.clear()
+        if driving:
+            self.head.stop_motion()
+        for other, (addr, seq, _) in others:
+            body = bytes((0x90, 0x60 | other, 0x04, 0xFF))
+            self._sock.sendto(_REPLY.to_bytes(2, "big") + len(body).to_bytes(2, "big") + seq + body, addr)
         return bytes((0x90, 0x60 | sock, 0x04, 0xFF))  # command canceled
 
     def _command(self, body: bytes, addr, seq: bytes) -> list[bytes]:

@@ -382,3 +382,40 @@ def test_an_interrupt_in_the_middle_of_reads_leaves_the_bus_usable(pty_twin):
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+
+
+def test_read_when_due_sleeps_until_the_reply_is_due_even_after_an_early_byte():
+    # A reply whose first byte comes early (a slow baud, an echo) must not turn the wait into a
+    # busy loop: read_when_due sleeps in the OS until shortly before the reply is due.
+    import os
+    import time
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    port = URLPortHandler(os.ttyname(slave))
+    try:
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        assert port.writePort(b"\x00") == 1  # sets tx_end: the reply is due from now
+        os.read(master, 16)
+        reply = bytes(range(1, 21))
+
+        def answer():
+            os.write(master, reply[:1])
+            time.sleep(0.04)
+            os.write(master, reply[1:])
+
+        writer = threading.Thread(target=answer)
+        cpu, wall = time.thread_time(), time.monotonic()
+        writer.start()
+        got = port.read_when_due(len(reply), reply_delay=0.06)  # due after the last byte comes
+        cpu, wall = time.thread_time() - cpu, time.monotonic() - wall
+        writer.join()
+        assert got == reply
+        assert wall >= 0.035 and cpu < 0.5 * wall  # it waited, mostly asleep
+        assert port.read_when_due(5, reply_delay=0.0) == b""  # nothing comes: it gives up, soon
+    finally:
+        port.closePort()
+        os.close(master)
+        os.close(slave)

@@ -305,16 +305,18 @@ def _op_bytes(op, twin: Twin) -> bytes:
     return b""
 
 
-@settings(max_examples=40, deadline=None)
-@given(ops=st.lists(_OPS, min_size=1, max_size=30), stuffed=st.booleans())
+@settings(max_examples=60, deadline=None)
+@given(ops=st.lists(st.tuples(_OPS, st.sampled_from([None, 1_000_000, 57_600])), min_size=1, max_size=30),
+       stuffed=st.booleans())
 def test_the_streaming_lane_does_what_the_general_path_does(ops, stuffed):
-    # Twin._lane handles Sync Write and Fast Sync Read without the general reader and dispatch;
-    # on any traffic the two must be indistinguishable: every reply byte and time, every counter,
-    # every register.
+    # Twin._lane handles Sync Write and Fast Sync Read without the general reader and dispatch
+    # (and builds the Fast Sync Read reply its own way); on any traffic, at the servos' baud rate
+    # or another, the two must be indistinguishable: every reply byte and time, every counter,
+    # every register.  Time passes only through the writes themselves.
     twins = (Twin(return_delay=0), Twin(return_delay=0))
     twins[1].streaming_lane = False
     t = 0.0
-    for op in ops:
+    for op, host_baud in ops:
         if stuffed and op[0] == "sync_write":
             op = ("sync_write", [-131073, *op[1][1:]])
         for twin in twins:
@@ -323,12 +325,33 @@ def test_the_streaming_lane_does_what_the_general_path_does(ops, stuffed):
             elif op[0] == "replug":
                 twin.replug(op[1])
             elif op[0] != "wait":
-                twin.write(_op_bytes(op, twin), t)
+                twin.write(_op_bytes(op, twin), t, host_baud=host_baud)
         t += op[1] if op[0] == "wait" else 0.0013
-        for twin in twins:
-            twin.advance(t)
         a, b = twins
         assert a.next_reply_time() == b.next_reply_time()
         assert a.read(t) == b.read(t)
         assert a.stats == b.stats and a.reader.stats == b.reader.stats
         assert [s.table.mem for s in a.servos] == [s.table.mem for s in b.servos]
+
+
+def test_streamed_goals_move_the_head_with_no_other_call_than_writes():
+    # A host that only writes (Sync Write, then Fast Sync Reads at later times) must see the
+    # physics move: each write lets the physics catch up to its arrival time.
+    twin = Twin(return_delay=0)
+    for sid in (1, 2):
+        twin.write(encode_instruction(sid, Instruction.WRITE, bytes([64, 0, 1])), 0.001 * sid)
+    twin.read(0.009)  # the two write statuses
+    goal = 2048 + 500
+    twin.write(encode_instruction(BROADCAST_ID, Instruction.SYNC_WRITE,
+                                  bytes([116, 0, 4, 0, 1]) + goal.to_bytes(4, "little") + bytes([2]) + goal.to_bytes(4, "little")),
+               0.01)
+    reader = PacketReader(unstuff_params=False)
+    fsr = encode_instruction(BROADCAST_ID, Instruction.FAST_SYNC_READ, bytes([132, 0, 4, 0, 1, 2]))
+    seen = []
+    for k in range(1, 11):
+        t = 0.01 + 0.05 * k
+        twin.write(fsr, t)
+        (reply,) = reader.feed(twin.read(t + 0.01))
+        seen.append(int.from_bytes(reply.params[1:5], "little", signed=True))  # after ERR: ID, DATA
+    assert seen[0] > 2048 + 50 and abs(seen[-1] - goal) <= 3  # moving at once, there by the end
+    assert all(b >= a - 1 for a, b in zip(seen, seen[1:]))

@@ -125,6 +125,21 @@ def test_cancel_stops_the_move_and_frees_its_socket(visca):
     assert raw(srv, 0x0100, move, seq=2)[0][8:] == bytes.fromhex("90 41 FF")  # socket 1 is free again
 
 
+def test_cancelling_a_replaced_move_leaves_the_newer_one_running(visca):
+    cam, srv, head = visca
+    left = bytes.fromhex("81 01 06 02 01 01 00 05 00 00 00 00 00 00 FF")  # slowly, pan +
+    right = bytes.fromhex("81 01 06 02 01 01 0F 0B 00 00 00 00 00 00 FF")  # slowly, pan −
+    assert raw(srv, 0x0100, left, seq=1)[0][8:] == bytes.fromhex("90 41 FF")
+    assert raw(srv, 0x0100, right, seq=2)[0][8:] == bytes.fromhex("90 42 FF")  # replaces it
+    assert raw(srv, 0x0100, bytes.fromhex("81 21 FF"))[0][8:] == bytes.fromhex("90 61 04 FF")
+    assert wait_until(lambda: head.pose()[0] < math.radians(-3))  # still on its way to the newer target
+    assert 2 in srv._pending and 1 not in srv._pending
+    # Cancelling the move the head is making stops it, and nothing is left pending.
+    assert raw(srv, 0x0100, left, seq=3)[0][8:] == bytes.fromhex("90 41 FF")
+    assert raw(srv, 0x0100, bytes.fromhex("81 21 FF"))[0][8:] == bytes.fromhex("90 61 04 FF")
+    assert srv._pending == {}
+
+
 def test_identity_power_and_speed_inquiries(visca):
     cam, srv, head = visca
     version = raw(srv, 0x0110, bytes.fromhex("81 09 00 02 FF"))[0][8:]

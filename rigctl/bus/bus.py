@@ -109,34 +109,6 @@ class JointState:
         return tuple(i for i, e in zip(self.ids, self.errors) if e & ALERT_BIT)
 
 
-class _BusLock:
-    """The bus's lock around every transaction (re-entrant).
-
-    On the outermost entry it also clears the SDK's own busy flag (``PortHandler.is_using``).
-    Under this lock the flag can only be stale: left set by a transaction that an exception —
-    Ctrl-C in the middle of a read — cut short, after which every SDK call would answer
-    "port busy" and the stop could not hold the head.
-    """
-
-    def __init__(self, bus: "Bus") -> None:
-        self._bus = bus
-        self._lock = threading.RLock()
-        self._depth = 0
-
-    def __enter__(self) -> "_BusLock":
-        self._lock.acquire()
-        self._depth += 1
-        if self._depth == 1:
-            port = getattr(self._bus, "_port", None)
-            if port is not None:
-                port.is_using = False
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._depth -= 1
-        self._lock.release()
-
-
 @dataclass(frozen=True)
 class _Stream:
     """What the streaming primitives need for one set of IDs, computed once.
@@ -183,7 +155,7 @@ class Bus:
         self.baud = int(baud)
         self.max_timeouts = int(max_timeouts)
         self.retries = int(retries)
-        self._lock = _BusLock(self)
+        self._lock = threading.RLock()
         self._ph = FixedPacketHandler()
         self._servos: dict[int, ServoInfo] = {}
         self._streams: dict[tuple[int, ...], _Stream] = {}
@@ -298,11 +270,23 @@ class Bus:
             f"servo {dxl_id} reports a hardware error: {', '.join(words)}", dxl_id, bits, words, hint=hardware_hint(bits)
         )
 
+    def _claim_port(self) -> None:
+        """Under the lock, before an SDK transaction: clear the SDK's own busy flag.
+
+        The bus's lock serialises every transaction, so the flag (``PortHandler.is_using``) can
+        only be stale here — left set by a transaction that an exception such as Ctrl-C in the
+        middle of a read cut short, after which every SDK call would answer "port busy" and the
+        stop could not hold the head.  Nothing runs inside an SDK call when this is reached, even
+        in a nested transaction.
+        """
+        self._port.is_using = False
+
     def _transact(self, call, dxl_id: int, what: str, retries: int | None = None):
         """Run an SDK call (returning ``(..., comm, err)``), retrying lost or damaged replies."""
         tries = 1 + (self.retries if retries is None else retries)
         for attempt in range(tries):
             with self._lock:
+                self._claim_port()
                 result = call()
             comm = result[-2]
             if comm not in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT):
@@ -337,6 +321,7 @@ class Bus:
                 self.set_baud(baud)
                 if ids is None:
                     with self._lock:
+                        self._claim_port()
                         data, comm = self._ph.broadcastPing(self._port)
                     pairs = sorted(data.items()) if comm == COMM_SUCCESS else []
                     for dxl_id, (model, fw) in pairs:
@@ -534,6 +519,7 @@ class Bus:
             param.append(dxl_id)
             param += pulses.to_bytes(4, "little", signed=True)
         with self._lock:
+            self._claim_port()
             # The SDK's own sync write (GroupSyncWrite only assembles this list, at a cost per cycle).
             comm = self._ph.syncWriteTxOnly(self._port, stream.goal_address, 4, param, len(param))
             if comm != COMM_SUCCESS:
@@ -551,6 +537,7 @@ class Bus:
         length = 136 - start
         stream = self._stream(ids)
         with self._lock:
+            self._claim_port()
             read = self._fast_sync_read if stream.fast else self._sync_read
             segments = read(ids, start, length)
         pos, vel, cur, errs = [], [], [], []
@@ -631,14 +618,17 @@ class Bus:
             # Inside the try: an interrupt while waiting must still free the port for the hold.
             buf = bytearray(port.read_when_due(n, reply_delay))
             while True:
+                if len(buf) < n:
+                    buf += bytes(port.readPort(n - len(buf)))
                 start = buf.find(b"\xff\xff\xfd\x00")
-                if start > 0:
+                if start < 0:
+                    del buf[:-3]  # no header yet: keep what may be the start of one
+                elif start > 0:
                     del buf[:start]
                 if len(buf) >= n and start >= 0:
                     return bytes(buf[:n]), COMM_SUCCESS
                 if port.isPacketTimeout():
                     return bytes(buf if start >= 0 else b""), COMM_RX_TIMEOUT
-                buf += bytes(port.readPort(n - len(buf)))
         finally:
             port.is_using = False
 
@@ -676,6 +666,7 @@ class Bus:
     def bulk_read_raw(self, reads: Sequence[tuple[int, str]]) -> dict[tuple[int, str], int]:
         """Read one register from each of several servos in one Bulk Read; raw (signed) values."""
         with self._lock:
+            self._claim_port()
             gbr = GroupBulkRead(self._port, self._ph)
             regs = {}
             for dxl_id, name in reads:

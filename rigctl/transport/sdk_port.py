@@ -81,6 +81,9 @@ class URLPortHandler(PortHandler):
         self.latency = adapter_latency(port_name) if latency is None else float(latency)
         #: When the last byte written so far leaves the adapter (``time.monotonic``), by wire time.
         self.tx_end = 0.0
+        #: How long after its last byte a reply typically reaches the host (s): an FTDI adapter
+        #: holds a short reply for its latency timer; a pseudo-terminal passes it at once.
+        self.reply_lag = 0.0 if os.path.realpath(port_name).startswith("/dev/pts/") else self.latency
 
     @property
     def virtual(self) -> bool:
@@ -141,7 +144,7 @@ class URLPortHandler(PortHandler):
         """Wait for an `n`-byte reply to the packets written so far; return what came (maybe less).
 
         The reply's last byte is due `reply_delay` s (the servo's Return Delay Time) plus its wire
-        time after :attr:`tx_end`.  Sleeping in the OS until then wakes the process tens of µs
+        time after :attr:`tx_end`, and reaches the host :attr:`reply_lag` later.  Sleeping in the OS until then wakes the process tens of µs
         late — a fifth of a 1 Mbps cycle — so this sleeps until :data:`POLL_EARLY` before the
         reply is due and then polls the descriptor, for at most :data:`POLL_LATE` past the due
         time (CPU is spent only around the expected arrival).  Returns b"" at once where polling
@@ -150,13 +153,15 @@ class URLPortHandler(PortHandler):
         fd = getattr(self.ser, "fd", None)
         if type(self.ser) is not serial.Serial or fd is None or not self.ser.is_open:
             return b""
-        due = self.tx_end + reply_delay + n * self.tx_time_per_byte / 1000.0
-        early = due - POLL_EARLY - time.monotonic()
-        if early > 0:
-            select.select([fd], [], [], early)  # returns as soon as bytes come
+        due = self.tx_end + reply_delay + self.reply_lag + n * self.tx_time_per_byte / 1000.0
+        window, give_up = due - POLL_EARLY, due + POLL_LATE
         buf = bytearray()
-        give_up = due + POLL_LATE
         while len(buf) < n:
+            now = time.monotonic()
+            if now < window:
+                # Before the window: sleep in the OS, waking for bytes (a first byte may come
+                # long before the last at a low baud) and at the window's start.
+                select.select([fd], [], [], window - now)
             try:
                 chunk = os.read(fd, n - len(buf))
             except BlockingIOError:

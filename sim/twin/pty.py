@@ -11,15 +11,13 @@ Timing over a pty: the bytes of a write arrive at once, so the loop stamps their
 moment it reads them plus their wire time, counted from when the bytes ahead of them have gone
 (one wire).  A sleeping process wakes tens of µs after its timer, so the loop sleeps until just
 before a reply is due and watches the clock for the rest (:data:`SPIN`); that costs CPU only
-around replies.  Writing to the pty itself takes µs (waking the reader), so a reply is written that
-long before it is due — the shortest of the last 32 writes, at most :data:`MAX_LEAD` — and reaches
-the host on time rather than late.  (Polling for the host's next packet after each reply, instead
-of sleeping, was tried and measured no faster: the pty's own write path dominates.)
+around replies.  A reply is never released before it is due.  (Two things were tried and
+dropped: polling for the host's next packet after each reply instead of sleeping measured no
+faster, and writing a reply early by the pty's own write time could let it arrive early.)
 """
 
 from __future__ import annotations
 
-import collections
 import ctypes
 import errno
 import os
@@ -40,8 +38,6 @@ REALTIME_INTERBYTE_TIMEOUT = 0.05
 TICK = 0.002
 #: How early (s) the loop wakes before a reply is due, to send it on time by watching the clock.
 SPIN = 60e-6
-#: The most (s) a reply is written ahead of its due time to make up for the pty's own write time.
-MAX_LEAD = 30e-6
 
 _SPEEDS = {getattr(termios, f"B{b}"): b for b in (
     9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
@@ -88,8 +84,6 @@ class PtyServer:
         self._stop = threading.Event()
         self._t0 = time.monotonic() - twin.now
         self._rx_end = 0.0  # when the last byte received so far reached the servos (twin time)
-        #: How long the last few writes to the pty took (s): replies are written that much early.
-        self._write_costs: collections.deque[float] = collections.deque(maxlen=32)
         self.closed = False
 
     def now(self) -> float:
@@ -116,17 +110,16 @@ class PtyServer:
             while not self._stop.is_set():
                 now = self.now()
                 nxt = twin.next_reply_time()
-                lead = min(self._write_costs) if self._write_costs else 0.0
-                wait = TICK if nxt is None else min(TICK, max(nxt - lead - now - SPIN, 0.0))
+                wait = TICK if nxt is None else min(TICK, max(nxt - now - SPIN, 0.0))
                 try:
                     ready, _, _ = select.select([self.master], [], [], wait)
                 except InterruptedError:
                     continue
                 now = self.now()
-                if not ready and nxt is not None and now < nxt - lead <= now + SPIN:
+                if not ready and nxt is not None and now < nxt <= now + SPIN:
                     # The OS wakes a sleeper tens of µs late; a servo answers on time.  Wait out
                     # the last few µs on the clock (nothing else is due meanwhile).
-                    while now < nxt - lead:
+                    while now < nxt:
                         now = self.now()
                 if ready:
                     try:
@@ -146,8 +139,8 @@ class PtyServer:
                         twin.write(data, now, host_baud=self.host_baud())
                 # Replies first: their bytes are fixed when queued, and the physics can catch up
                 # after the host has them (a servo's reply does not wait for its control loop).
-                # A write to the pty takes `lead` to reach the host: release what is due by then.
-                out = twin.read(now + lead)
+                # Released by the wall clock, never early: `now` may be a stamped arrival, ahead of it.
+                out = twin.read(self.now())
                 if out:
                     self._send(out)
                 twin.advance(now)
@@ -157,11 +150,6 @@ class PtyServer:
             self.close()
 
     def _send(self, data: bytes) -> None:
-        start = time.monotonic()
-        self._send_all(data)
-        self._write_costs.append(min(time.monotonic() - start, MAX_LEAD))
-
-    def _send_all(self, data: bytes) -> None:
         view = memoryview(data)
         while view:
             try:

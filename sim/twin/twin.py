@@ -456,8 +456,6 @@ class Twin:
         address, length = _u16(p, 0), _u16(p, 2)
         by_id = self._view[1]  # servos by ID, as _listening made them for this packet
         fast = pkt.instruction == Instruction.FAST_SYNC_READ
-        if fast:
-            return self._fast_sync_read(address, length, p, by_id, t, bus_free)
         segments = []
         first: Servo | None = None
         missing = False
@@ -479,9 +477,12 @@ class Twin:
         return bus_free
 
     def _fast_sync_read(self, address: int, length: int, p: bytes, by_id: dict, t: float, bus_free: float) -> float:
-        """Fast Sync Read: one status packet, each listed servo appending its segment and the
-        running CRC.  Built in place (the streaming read; ``_fast_reply`` is the general case)."""
+        """Fast Sync Read for the streaming lane: one status packet, each listed servo appending its
+        segment and the running CRC, built in place.  The general path builds the same packet with
+        :func:`rigctl.protocol.encode_fast_status` (the lane's test compares the two)."""
         full_length = 1 + (len(p) - 4) * (length + 4)
+        if full_length > 0xFFFF:
+            return bus_free  # LEN has 16 bits: no servo can announce such a reply
         out = bytearray(HEADER)
         out += bytes((BROADCAST_ID, full_length & 0xFF, full_length >> 8, STATUS))
         crc = 0
@@ -512,6 +513,8 @@ class Twin:
     def _fast_reply(self, first: Servo, segments, full_length: int, t, bus_free):
         # If a servo in the chain is missing, the ones after it never append: the packet is cut
         # short of the LEN the first servo announced (and its last CRC is a running one).
+        if full_length > 0xFFFF:
+            return bus_free  # LEN has 16 bits: no servo can announce such a reply
         packet = encode_fast_status(segments, length=full_length)
         if first.status_return_level == 0:
             return bus_free
