@@ -61,6 +61,11 @@ _REPLY, _CTRL_REPLY = 0x0111, 0x0201
 ARRIVED = math.radians(0.5)
 
 
+def _framed(body: bytes, seq: bytes, kind: int = _REPLY) -> bytes:
+    """A VISCA-over-IP datagram: payload type, payload length, the echoed sequence number, `body`."""
+    return kind.to_bytes(2, "big") + len(body).to_bytes(2, "big") + seq + body
+
+
 def _nibbles(data: bytes) -> int:
     """Four ``0x0N`` bytes → a signed 16-bit integer."""
     if len(data) != 4 or any(b > 0x0F for b in data):
@@ -150,7 +155,7 @@ class ViscaServer:
         payload = datagram[8:]
 
         def reply(body: bytes, kind: int = _REPLY) -> bytes:
-            return kind.to_bytes(2, "big") + len(body).to_bytes(2, "big") + seq + body
+            return _framed(body, seq, kind)
 
         if ptype == _CTRL:
             if payload[:1] == b"\x01" and length == len(payload):
@@ -205,8 +210,7 @@ class ViscaServer:
         if driving:
             self.head.stop_motion()
         for other, (addr, seq, _) in others:
-            body = bytes((0x90, 0x60 | other, 0x04, 0xFF))
-            self._sock.sendto(_REPLY.to_bytes(2, "big") + len(body).to_bytes(2, "big") + seq + body, addr)
+            self._sock.sendto(_framed(bytes((0x90, 0x60 | other, 0x04, 0xFF)), seq), addr)
         return bytes((0x90, 0x60 | sock, 0x04, 0xFF))  # command canceled
 
     def _command(self, body: bytes, addr, seq: bytes) -> list[bytes]:
@@ -298,8 +302,7 @@ class ViscaServer:
             # A move completes when the head has come to its target — or, if a newer command has
             # replaced that target, when the head has come to the newer one.
             if arrived:
-                body = bytes((0x90, 0x50 | sock, 0xFF))
-                self._sock.sendto(_REPLY.to_bytes(2, "big") + len(body).to_bytes(2, "big") + seq + body, addr)
+                self._sock.sendto(_framed(bytes((0x90, 0x50 | sock, 0xFF)), seq), addr)
                 with self._lock:
                     self._pending.pop(sock, None)
 
