@@ -118,12 +118,11 @@ class _Stream:
     """
 
     ids: tuple[int, ...]
-    profiles: tuple[Profile, ...]
     fast: bool
     goal_address: int
     zero: tuple[float, ...]  # pulses at the centre
     per_rad: tuple[float, ...]  # pulses per radian
-    rad_per_pulse: tuple[float, ...]
+    rad_per_pulse: tuple[float, ...]  # 2π / resolution, as the reading side always computed it
     velocity_unit: tuple[float, ...]  # rad/s per velocity unit
     current_unit: tuple[float, ...]  # A (or fraction of stall load) per unit
 
@@ -489,7 +488,6 @@ class Bus:
                 )
             stream = _Stream(
                 ids=ids,
-                profiles=profiles,
                 fast=all(self.servo(i).fast_sync_read for i in ids),
                 goal_address=goal_addresses.pop(),
                 zero=tuple(float(p.zero_pulse) for p in profiles),
